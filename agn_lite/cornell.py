@@ -1,0 +1,129 @@
+"""Cornell-format samples on disk: the image readers and the sample index (notebook 01).
+
+The Cornell Grasping Dataset stores, per image id ``XXXX``:
+``pcdXXXXr.png`` (RGB, 640x480), ``pcdXXXXcpos.txt`` / ``pcdXXXXcneg.txt`` (positive /
+negative rectangles) and, after GG-CNN's conversion script, ``pcdXXXXd.tiff``
+(float32 depth in metres). The original download has folders ``01/`` ... ``10/``;
+mirrors often flatten them, so :func:`find_cornell_samples` searches at any depth.
+The kit's synthetic set (:mod:`agn_lite.synthetic`) is written in the same format, plus
+an ``objects.csv`` (``id,object``) that records which object each image shows.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .errors import InputError
+
+_LABEL_NAME = re.compile(r"pcd(\d+)cpos\.txt$")
+
+
+def _read_image(path, flags) -> np.ndarray:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"image not found: '{path}'")
+    # imdecode(fromfile) rather than imread: it also opens non-ASCII paths on Windows.
+    image = cv2.imdecode(np.fromfile(str(path), dtype=np.uint8), flags)
+    if image is None:
+        raise InputError(f"cannot decode '{path}': not a valid image file (corrupt or wrong format)")
+    return image
+
+
+def load_rgb(path) -> np.ndarray:
+    """Read an image as RGB uint8, H x W x 3 (OpenCV's BGR order is converted)."""
+    return cv2.cvtColor(_read_image(path, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+def load_depth(path) -> np.ndarray:
+    """Read a float depth image (``pcdXXXXd.tiff``, metres) as float32 H x W, holes filled.
+
+    Depth sensors leave holes, stored as NaN or 0. They are filled with OpenCV's
+    Navier-Stokes inpainting (radius 1, as GG-CNN's conversion script does) so every
+    pixel holds a plausible depth. GG-CNN's converted Cornell files are already filled;
+    the kit's synthetic depth has raw holes.
+    """
+    depth = _read_image(path, cv2.IMREAD_UNCHANGED)
+    if depth.ndim != 2 or depth.dtype.kind != "f":
+        raise InputError(f"'{path}': expected a single-channel float32 depth TIFF, "
+                         f"got {depth.dtype} with shape {depth.shape}")
+    depth = depth.astype(np.float32)
+    holes = ~np.isfinite(depth) | (depth <= 0)
+    if holes.all():
+        raise InputError(f"'{path}': the depth image holds no valid (finite, positive) pixel")
+    if holes.any():
+        scale = float(np.abs(depth[~holes]).max())  # inpaint works on a normalised image
+        filled = np.where(holes, 0, depth / scale).astype(np.float32)
+        depth = cv2.inpaint(filled, holes.astype(np.uint8), 1, cv2.INPAINT_NS) * scale
+    return depth
+
+
+@dataclass(frozen=True)
+class CornellSample:
+    """The files of one Cornell-format image. ``depth`` / ``negatives`` may be ``None``.
+
+    ``object_id`` is known for the synthetic set (from ``objects.csv``) and ``None``
+    for the real Cornell download, which publishes no image -> object table.
+    """
+
+    id: str
+    rgb: Path
+    positives: Path
+    negatives: Path | None = None
+    depth: Path | None = None
+    object_id: str | None = None
+
+
+def _object_table(folder: Path) -> dict[str, str]:
+    table = folder / "objects.csv"
+    if not table.is_file():
+        return {}
+    with table.open(newline="") as f:
+        return {row["id"]: row["object"] for row in csv.DictReader(f)}
+
+
+def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]:
+    """Find every ``pcdXXXXcpos.txt`` under ``root`` (any depth), sorted by id.
+
+    Each label file is paired with the ``pcdXXXXr.png`` beside it (and ``d.tiff`` /
+    ``cneg.txt`` when present). A label file without its RGB image is skipped with a
+    warning naming it: one broken sample should not stop a whole training run.
+    A missing folder, or one without any sample, raises
+    :class:`~agn_lite.errors.InputError`. Introduced in notebook 01.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"data folder not found: '{root}' (expected a folder of Cornell-format "
+                         f"files such as pcd0100r.png and pcd0100cpos.txt)")
+    samples, missing, tables = [], [], {}
+    for label in root.rglob("pcd*cpos.txt"):
+        match = _LABEL_NAME.match(label.name)
+        if not match:
+            continue
+        sample_id, folder = match.group(1), label.parent
+        rgb = folder / f"pcd{sample_id}r.png"
+        if not rgb.is_file():
+            missing.append(label)
+            continue
+        depth, negatives = folder / f"pcd{sample_id}d.tiff", folder / f"pcd{sample_id}cneg.txt"
+        if folder not in tables:
+            tables[folder] = _object_table(folder)
+        samples.append(CornellSample(
+            id=sample_id, rgb=rgb, positives=label,
+            negatives=negatives if negatives.is_file() else None,
+            depth=depth if depth.is_file() else None,
+            object_id=tables[folder].get(sample_id),
+        ))
+    if missing and warn_missing:
+        warnings.warn(f"skipped {len(missing)} label file(s) without their RGB image, e.g. '{missing[0]}'",
+                      stacklevel=2)
+    if not samples:
+        raise InputError(f"no Cornell-format samples under '{root}': expected files named "
+                         f"pcdXXXXcpos.txt with a pcdXXXXr.png beside them")
+    return sorted(samples, key=lambda s: (s.id, str(s.rgb)))

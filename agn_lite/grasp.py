@@ -1,0 +1,205 @@
+"""Grasps and grasp rectangles: the two faces of one idea (introduced in notebook 01).
+
+A parallel-jaw grasp seen from above is a point, an angle and an opening. The
+image-space grasp of the paper is g~ = {(u, v), theta~, w~, q~}; here:
+
+* :class:`Grasp` -- centre ``(x, y)`` in pixels, ``angle`` in radians, ``width``
+  (the gripper opening, in pixels), ``length`` (the jaw size, in pixels) and an
+  optional ``quality``.
+* :class:`GraspRectangle` -- the same grasp as the 4 corners that the Cornell
+  Grasping Dataset stores.
+
+Conventions (the ones students get wrong):
+
+* Pixel coordinates are ``(x, y)`` with x to the right and **y down**.
+* Corners are ordered p0, p1, p2, p3. The edge **p0 -> p1 is the gripper opening
+  direction**: ``|p0 p1| = width`` and ``|p1 p2| = length`` (the jaw). The real files
+  list p0 top-left, p1 top-right, p2 bottom-right for a horizontal grasp: clockwise
+  on screen, i.e. counter-clockwise in a y-up frame, which is what Cornell's readme
+  calls "counter-clockwise".
+* ``angle = atan2(-dy, dx)`` of the edge p0 -> p1: counter-clockwise **as seen on
+  screen** (the minus undoes y pointing down), as in GG-CNN. It is wrapped into
+  [-pi/2, pi/2) because a parallel gripper turned by pi is the same grasp.
+
+The file readers/writers for Cornell (``pcdXXXXcpos.txt``) and Jacquard
+(``*_grasps.txt``) label files live here too, because they are nothing but these
+two classes written as text.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely.geometry
+
+from .errors import InputError
+
+
+def wrap_angle(angle):
+    """Wrap an angle (radians, scalar or array) into [-pi/2, pi/2): theta and theta + pi are one grasp."""
+    return (np.asarray(angle, dtype=float) + np.pi / 2) % np.pi - np.pi / 2
+
+
+@dataclass
+class Grasp:
+    """A grasp in image space: centre, angle, opening width, jaw length, quality.
+
+    ``angle`` is normalised to [-pi/2, pi/2) on construction. ``length`` is the jaw
+    size; a network predicts no jaw size, so :func:`agn_lite.maps.detect_grasps`
+    sets it to ``width / 2`` by default, as the GG-CNN evaluation does.
+    Introduced in notebook 01.
+    """
+
+    x: float
+    y: float
+    angle: float
+    width: float
+    length: float
+    quality: float | None = None
+
+    def __post_init__(self):
+        self.angle = float(wrap_angle(self.angle))
+
+    @property
+    def center(self) -> np.ndarray:
+        """The centre as an ``(x, y)`` array."""
+        return np.array([self.x, self.y], dtype=float)
+
+    def to_rectangle(self) -> "GraspRectangle":
+        """The 4 corners of this grasp, ordered as in the Cornell files (p0 -> p1 = opening)."""
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        opening = np.array([c, -s]) * self.width / 2  # screen y points down, hence -sin
+        jaw = np.array([s, c]) * self.length / 2  # opening turned by 90 deg (clockwise on screen)
+        centre = self.center
+        corners = [centre - opening - jaw, centre + opening - jaw, centre + opening + jaw, centre - opening + jaw]
+        return GraspRectangle(np.array(corners))
+
+
+class GraspRectangle:
+    """A grasp as 4 corners, a (4, 2) float array of ``(x, y)`` pixel coordinates.
+
+    The edge p0 -> p1 is the gripper opening (see the module docstring). Corners are
+    kept exactly as given (hand-labelled Cornell rectangles are not perfectly
+    rectangular); ``center`` is their mean. Introduced in notebook 01.
+    """
+
+    def __init__(self, corners):
+        corners = np.asarray(corners, dtype=float)
+        if corners.shape != (4, 2):
+            raise ValueError(f"a grasp rectangle needs 4 corners of (x, y), got an array of shape {corners.shape}")
+        self.corners = corners
+
+    def __repr__(self) -> str:
+        g = self.to_grasp()
+        return (f"GraspRectangle(center=({g.x:.1f}, {g.y:.1f}), angle={math.degrees(g.angle):.1f} deg, "
+                f"width={g.width:.1f}, length={g.length:.1f})")
+
+    @property
+    def center(self) -> np.ndarray:
+        return self.corners.mean(axis=0)
+
+    @property
+    def angle(self) -> float:
+        dx, dy = self.corners[1] - self.corners[0]
+        return float(wrap_angle(math.atan2(-dy, dx)))
+
+    @property
+    def width(self) -> float:
+        return float(np.linalg.norm(self.corners[1] - self.corners[0]))
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.corners[2] - self.corners[1]))
+
+    def to_grasp(self, quality: float | None = None) -> Grasp:
+        x, y = self.center
+        return Grasp(float(x), float(y), self.angle, self.width, self.length, quality)
+
+    def polygon(self) -> shapely.geometry.Polygon:
+        return shapely.geometry.Polygon(self.corners)
+
+    def transformed(self, matrix) -> "GraspRectangle":
+        """This rectangle under a 2x3 affine pixel transform (as used by ``cv2.warpAffine``)."""
+        matrix = np.asarray(matrix, dtype=float)
+        return GraspRectangle(self.corners @ matrix[:, :2].T + matrix[:, 2])
+
+    def scaled_width(self, factor: float) -> "GraspRectangle":
+        """The same rectangle with its opening scaled by ``factor`` about the centre, jaw unchanged."""
+        g = self.to_grasp()
+        g.width *= factor
+        return g.to_rectangle()
+
+
+# --- label files ----------------------------------------------------------------------
+
+
+def _parse_number_lines(path: Path, separator: str | None, n_fields: int) -> list[tuple[int, list[float]]]:
+    """Read a text file of numeric rows; return ``(line_number, values)`` for non-blank lines."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError(f"label file not found: '{path}'") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read label file '{path}': {e}") from None
+    rows = []
+    for number, line in enumerate(text.splitlines(), start=1):  # splitlines handles CRLF
+        if not line.strip():
+            continue
+        fields = line.split(separator)
+        try:
+            if len(fields) != n_fields:
+                raise ValueError
+            values = [float(f) for f in fields]
+        except ValueError:
+            raise InputError(f"{path}, line {number}: expected {n_fields} numbers, got {line.strip()!r}") from None
+        rows.append((number, values))
+    return rows
+
+
+def load_cornell_rectangles(path, return_dropped: bool = False):
+    """Read a Cornell ``pcdXXXXcpos.txt`` / ``cneg.txt`` file: 4 lines of ``x y`` per rectangle.
+
+    Rectangles with a non-finite corner (the real files contain ``NaN NaN`` lines) are
+    dropped. By default a warning names the file and the count; with
+    ``return_dropped=True`` the function returns ``(rectangles, n_dropped)`` instead
+    and does not warn. An empty file is an image without such rectangles.
+    A line count that is not a multiple of 4 or non-numeric text raises
+    :class:`~agn_lite.errors.InputError` naming the file and line. Introduced in notebook 01.
+    """
+    path = Path(path)
+    rows = _parse_number_lines(path, None, 2)
+    if len(rows) % 4:
+        raise InputError(f"{path}: {len(rows)} coordinate lines, but a rectangle takes 4 lines of 'x y' "
+                         f"(the last rectangle starts at line {rows[len(rows) // 4 * 4][0]})")
+    points = np.array([values for _, values in rows], dtype=float).reshape(-1, 4, 2)
+    finite = np.isfinite(points).all(axis=(1, 2))
+    rectangles = [GraspRectangle(p) for p in points[finite]]
+    dropped = int((~finite).sum())
+    if return_dropped:
+        return rectangles, dropped
+    if dropped:
+        warnings.warn(f"{path}: dropped {dropped} rectangle(s) with NaN corners", stacklevel=2)
+    return rectangles
+
+
+def save_cornell_rectangles(path, rectangles) -> None:
+    """Write rectangles in the Cornell format (CRLF line endings, like the real files)."""
+    lines = [f"{x:.3f} {y:.3f}" for r in rectangles for x, y in r.corners]
+    Path(path).write_bytes("".join(line + "\r\n" for line in lines).encode("ascii"))
+
+
+def load_jacquard_grasps(path) -> list[GraspRectangle]:
+    """Read a Jacquard ``*_grasps.txt`` file: lines ``x;y;theta(deg);opening;jaw``.
+
+    Jacquard measures theta clockwise on screen, the opposite of our convention, so
+    it is negated here: one convention inside the kit, whatever the dataset.
+    """
+    path = Path(path)
+    rectangles = []
+    for _, (x, y, theta, width, length) in _parse_number_lines(path, ";", 5):
+        rectangles.append(Grasp(x, y, -math.radians(theta), width, length).to_rectangle())
+    return rectangles
