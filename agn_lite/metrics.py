@@ -1,0 +1,123 @@
+"""The rectangle metric and the point metric (notebook 05).
+
+A predicted grasp is correct for an image when, for at least one ground-truth
+rectangle of that image,
+
+1. the angle difference, taken modulo pi, is at most ``angle_tol_deg`` (30 deg), and
+2. the Jaccard index (IoU) of the two rectangles is **strictly** greater than
+   ``jaccard`` (0.25): an IoU of exactly 0.25 fails.
+
+Both tests must hold for the *same* ground-truth rectangle. The angle test uses the
+difference modulo pi because a parallel gripper turned by pi is the same grasp:
+89 deg and -89 deg are 2 deg apart (GG-CNN once forgot the modulo and reported 0%).
+IoU is exact polygon geometry (shapely) by default; ``method="raster"`` counts pixels
+as the reference codebases do, for comparability.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .grasp import Grasp, GraspRectangle, wrap_angle
+from .maps import polygon_mask
+
+JACCARDS = (0.25, 0.30, 0.35, 0.40, 0.45)  # the paper's Table I columns
+
+
+def _as_rectangle(item) -> GraspRectangle:
+    return item.to_rectangle() if isinstance(item, Grasp) else item
+
+
+def _as_list(pred) -> list:
+    return list(pred) if isinstance(pred, (list, tuple)) else [pred]
+
+
+def iou(a, b, method: str = "exact") -> float:
+    """Jaccard index (intersection over union) of two rectangles or grasps.
+
+    ``method="exact"``: polygon areas with shapely. ``method="raster"``: pixels whose
+    centre lies inside each polygon, counted on a common integer grid, like the legacy
+    evaluation code. Introduced in notebook 05.
+    """
+    a, b = _as_rectangle(a), _as_rectangle(b)
+    if method == "exact":
+        pa, pb = a.polygon(), b.polygon()
+        union = pa.union(pb).area
+        return float(pa.intersection(pb).area / union) if union > 0 else 0.0
+    if method == "raster":
+        corners = np.concatenate([a.corners, b.corners])
+        origin = np.floor(corners.min(axis=0))
+        shape = tuple((np.ceil(corners.max(axis=0) - origin) + 1).astype(int)[::-1])  # (rows, cols)
+        ma, mb = polygon_mask(a.corners - origin, shape), polygon_mask(b.corners - origin, shape)
+        union = np.count_nonzero(ma | mb)
+        return float(np.count_nonzero(ma & mb) / union) if union else 0.0
+    raise ValueError(f"method must be 'exact' or 'raster', got {method!r}")
+
+
+def angle_difference(a: float, b: float) -> float:
+    """The smallest difference between two grasp angles (radians), modulo pi, in [0, pi/2]."""
+    return float(abs(wrap_angle(a - b)))
+
+
+def match_table(pred, ground_truths, method: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+    """IoU and angle difference (degrees) of one predicted grasp against every ground truth.
+
+    The two arrays behind :func:`is_correct`; notebook 05 shows them to explain why
+    an image passes or fails.
+    """
+    pred = _as_rectangle(pred)
+    ious = np.array([iou(pred, gt, method) for gt in ground_truths], dtype=float)
+    angles = np.array([math.degrees(angle_difference(pred.angle, gt.angle)) for gt in ground_truths])
+    return ious, angles
+
+
+def _correct_from_tables(tables, jaccard: float, angle_tol_deg: float) -> bool:
+    return any(bool(np.any((ious > jaccard) & (angles <= angle_tol_deg))) for ious, angles in tables)
+
+
+def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float = 30.0,
+               method: str = "exact") -> bool:
+    """The rectangle metric for one image.
+
+    ``pred`` is a :class:`Grasp`/:class:`GraspRectangle` or a list of them (top-k:
+    correct if any is). No prediction, or no ground truth, is incorrect.
+    Introduced in notebook 05.
+    """
+    tables = [match_table(p, ground_truths, method) for p in _as_list(pred)]
+    return _correct_from_tables(tables, jaccard, angle_tol_deg)
+
+
+def accuracy(predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float = 30.0,
+             method: str = "exact") -> dict[float, float]:
+    """Fraction of images whose prediction is correct, for each Jaccard threshold.
+
+    ``predictions[i]`` (a grasp or a list of grasps) is judged against
+    ``ground_truths[i]`` (a list of rectangles). Returns ``{jaccard: accuracy}``: the
+    layout of the paper's Table I. IoUs are computed once per image, not once per
+    threshold. Introduced in notebook 05.
+    """
+    if len(predictions) != len(ground_truths):
+        raise ValueError(f"{len(predictions)} predictions for {len(ground_truths)} images")
+    if not predictions:
+        raise ValueError("accuracy of an empty set of images is undefined")
+    tables = [[match_table(p, gts, method) for p in _as_list(pred)] for pred, gts in zip(predictions, ground_truths)]
+    return {float(j): float(np.mean([_correct_from_tables(t, j, angle_tol_deg) for t in tables])) for j in jaccards}
+
+
+def point_correct(pred, ground_truths, max_distance: float = 20.0) -> bool:
+    """The older point metric: some predicted centre lies within ``max_distance`` px of a ground-truth centre.
+
+    It ignores angle and width entirely, which is why the field moved to the
+    rectangle metric; notebook 05 compares the two.
+    """
+    return any(np.hypot(*(_as_rectangle(p).center - gt.center)) <= max_distance
+               for p in _as_list(pred) for gt in ground_truths)
+
+
+def point_accuracy(predictions, ground_truths, max_distance: float = 20.0) -> float:
+    """Fraction of images that pass :func:`point_correct`."""
+    if not predictions:
+        raise ValueError("accuracy of an empty set of images is undefined")
+    return float(np.mean([point_correct(p, g, max_distance) for p, g in zip(predictions, ground_truths)]))

@@ -1,0 +1,93 @@
+import math
+
+import numpy as np
+import pytest
+
+from agn_lite.grasp import Grasp, load_cornell_rectangles
+from agn_lite.maps import WIDTH_SCALE, decode, detect_grasps, draw_maps, encode
+from agn_lite.metrics import angle_difference, is_correct
+
+
+def test_quality_covers_the_centre_third_of_the_opening():
+    # Edges at half pixels, so no pixel centre lies on one: the opening's third is 20 x 30 px.
+    r = Grasp(100.5, 100.5, 0.0, width=60, length=30).to_rectangle()
+    q, angle, width = draw_maps([r], (200, 200))
+    assert q.sum() == 20 * 30
+    ys, xs = np.nonzero(q)
+    assert (xs.min(), xs.max(), ys.min(), ys.max()) == (91, 110, 86, 115)
+    assert np.all(width[q > 0] == pytest.approx(60)) and np.all(angle[q > 0] == 0)
+    assert draw_maps([r], (200, 200), shrink=1.0)[0].sum() == 60 * 30
+
+
+def test_last_rectangle_wins_where_rectangles_overlap():
+    a = Grasp(50, 50, 0.0, 30, 30).to_rectangle()
+    b = Grasp(50, 50, 0.5, 45, 30).to_rectangle()
+    _, angle, width = draw_maps([a, b], (100, 100))
+    assert angle[50, 50] == pytest.approx(0.5) and width[50, 50] == pytest.approx(45)
+
+
+def test_gaussian_quality_peaks_at_the_centre():
+    r = Grasp(50, 40, 0.3, 60, 24).to_rectangle()
+    q, _, _ = draw_maps([r], (100, 100), quality="gaussian")
+    assert q.max() == pytest.approx(1.0, abs=0.02) and np.unravel_index(q.argmax(), q.shape) == (40, 50)
+    assert 0 < q[q > 0].min() < 0.5
+
+
+def test_width_encoding_round_trips_through_one_constant():
+    widths = np.array([[0.0, 30.0, 75.0, 150.0, 300.0]], np.float32)
+    encoded = encode(np.zeros_like(widths), np.zeros_like(widths), widths)
+    np.testing.assert_allclose(encoded[3], [[0, 0.2, 0.5, 1, 1]])  # clipped at 150 px
+    _, _, back = decode(*encoded, sigma_quality=0, sigma_angle=0, sigma_width=0)
+    np.testing.assert_allclose(back, np.minimum(widths, WIDTH_SCALE), rtol=1e-6)
+
+
+def test_angle_encoding_is_the_same_for_theta_and_theta_plus_pi():
+    angles = np.array([[0.3, 0.3 + math.pi, -1.5, -1.5 + math.pi]], np.float32)
+    enc = encode(np.zeros_like(angles), angles, np.zeros_like(angles))
+    np.testing.assert_allclose(enc[1:3, :, 0], enc[1:3, :, 1], atol=1e-6)
+    _, decoded, _ = decode(*enc, sigma_quality=0, sigma_angle=0, sigma_width=0)
+    assert angle_difference(decoded[0, 2], -1.5) < 1e-5
+
+
+def test_smoothing_is_done_on_cos_sin_not_on_the_angle():
+    # Left half +89 deg, right half -89 deg: the same grasp orientation, 2 deg apart.
+    angle = np.full((40, 40), math.radians(89), np.float32)
+    angle[:, 20:] = math.radians(-89)
+    enc = encode(np.ones_like(angle), angle, np.zeros_like(angle))
+    _, decoded, _ = decode(*enc, sigma_angle=3)
+    assert math.degrees(np.abs(decoded[:, 18:22]).min()) > 85  # never the meaningless 0 deg average
+
+
+def test_detect_two_peaks_best_first_and_suppress_neighbours():
+    q = np.zeros((100, 100), np.float32)
+    q[20, 20], q[70, 80], q[25, 25] = 0.6, 0.9, 0.5
+    angle, width = np.full_like(q, 0.25), np.full_like(q, 40)
+    grasps = detect_grasps(q, angle, width, n=5, min_distance=10)
+    assert [(g.x, g.y) for g in grasps] == [(80, 70), (20, 20)]  # (25, 25) is within 10 px of a better peak
+    assert grasps[0].quality == pytest.approx(0.9) and grasps[0].length == pytest.approx(20)
+    assert detect_grasps(q, angle, width, threshold=0.9) == []  # strictly above the threshold
+
+
+def test_plateau_gives_one_grasp_at_its_centre():
+    r = Grasp(60, 40, 0.0, 60, 21).to_rectangle()
+    q, a, w = draw_maps([r], (80, 120))
+    (g,) = detect_grasps(q, a, w, n=3)
+    assert abs(g.x - 60) <= 1 and abs(g.y - 40) <= 1
+
+
+def test_every_real_rectangle_set_round_trips_through_detection(cornell_dir):
+    for label in sorted(cornell_dir.glob("pcd*cpos.txt")):
+        rects = load_cornell_rectangles(label)
+        maps = draw_maps(rects, (480, 640))
+        for q, angle, width in (maps, decode(*encode(*maps))):
+            assert is_correct(detect_grasps(q, angle, width), rects), label.name
+
+
+def test_quirk_a_perfect_centre_can_fail_with_the_half_width_jaw(cornell_dir):
+    # pcd0134 has a 14 px opening with a 29 px jaw: even a grasp exactly at its centre,
+    # with the protocol's jaw = width / 2, overlaps it by IoU 0.246 < 0.25.
+    thin = min(load_cornell_rectangles(cornell_dir / "pcd0134cpos.txt"), key=lambda r: r.width / r.length)
+    g = thin.to_grasp()
+    exact = Grasp(g.x, g.y, g.angle, g.width, g.width / 2)
+    assert not is_correct(exact, [thin])
+    assert is_correct(Grasp(g.x, g.y, g.angle, g.width, g.length), [thin])

@@ -1,0 +1,111 @@
+import math
+
+import numpy as np
+import pytest
+
+from agn_lite.grasp import Grasp, GraspRectangle
+from agn_lite.metrics import (accuracy, angle_difference, iou, is_correct, match_table, point_accuracy,
+                              point_correct)
+
+
+def box(x0, y0, x1, y1):
+    return GraspRectangle([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+
+
+def test_identical_rectangles_have_iou_one():
+    r = Grasp(10, 10, 0.7, 30, 12).to_rectangle()
+    assert iou(r, r) == pytest.approx(1.0)
+
+
+def test_hand_computed_overlap():
+    # Two 4x2 boxes overlapping in a 2x2 square: 4 / (8 + 8 - 4) = 1/3.
+    assert iou(box(0, 0, 4, 2), box(2, 0, 6, 2)) == pytest.approx(1 / 3)
+    assert iou(box(0, 0, 1, 1), box(2, 2, 3, 3)) == 0.0
+
+
+def test_raster_iou_counts_pixels():
+    # Pixel centres inside [0, 10) x [0, 10) and [5, 15) x [0, 10): 50 shared of 150.
+    assert iou(box(-0.5, -0.5, 9.5, 9.5), box(4.5, -0.5, 14.5, 9.5), method="raster") == pytest.approx(1 / 3)
+
+
+def test_square_rotated_90_degrees_overlaps_fully_but_fails_the_angle_test():
+    square = Grasp(50, 50, 0.0, 20, 20)
+    turned = Grasp(50, 50, math.pi / 2, 20, 20)
+    assert iou(square, turned) == pytest.approx(1.0)
+    assert not is_correct(square, [turned.to_rectangle()])
+
+
+def test_angle_difference_wraps_modulo_pi():
+    assert math.degrees(angle_difference(math.radians(89), math.radians(-89))) == pytest.approx(2)
+    assert math.degrees(angle_difference(0, math.pi)) == pytest.approx(0, abs=1e-9)
+    assert math.degrees(angle_difference(0, math.radians(90))) == pytest.approx(90)
+
+
+def test_jaccard_threshold_is_strict():
+    # Two 5x1 boxes sharing 2x1: IoU = 2 / 8 = 0.25 exactly, which fails at 0.25.
+    a, b = box(0, 0, 5, 1), box(3, 0, 8, 1)
+    assert iou(a, b) == 0.25
+    assert not is_correct(a, [b], jaccard=0.25)
+    assert is_correct(a, [b], jaccard=0.2499)
+
+
+def test_angle_tolerance_is_inclusive_and_wraps():
+    gt = Grasp(50, 50, math.radians(-80), 40, 20).to_rectangle()
+    assert is_correct(Grasp(50, 50, math.radians(80), 40, 20), [gt], angle_tol_deg=20 + 1e-9)
+    assert not is_correct(Grasp(50, 50, math.radians(80), 40, 20), [gt], angle_tol_deg=19.9)
+
+
+def test_both_conditions_must_hold_for_the_same_ground_truth():
+    pred = Grasp(50, 50, 0.0, 40, 20)
+    good_iou_bad_angle = Grasp(50, 50, math.radians(60), 40, 20).to_rectangle()
+    good_angle_no_overlap = Grasp(150, 50, 0.0, 40, 20).to_rectangle()
+    assert not is_correct(pred, [good_iou_bad_angle, good_angle_no_overlap])
+    ious, angles = match_table(pred, [good_iou_bad_angle, good_angle_no_overlap])
+    assert ious[0] > 0.25 and angles[0] == pytest.approx(60) and ious[1] == 0 and angles[1] == pytest.approx(0)
+
+
+def test_top_k_is_correct_if_any_prediction_is():
+    gt = [Grasp(50, 50, 0.0, 40, 20).to_rectangle()]
+    assert is_correct([Grasp(0, 0, 0, 10, 5), Grasp(50, 52, 0.05, 38, 19)], gt)
+    assert not is_correct([], gt) and not is_correct([Grasp(50, 50, 0, 40, 20)], [])
+
+
+def test_accuracy_per_threshold():
+    gts = [[box(0, 0, 10, 10)], [box(0, 0, 10, 10)]]
+    preds = [box(0, 0, 10, 10), box(0, 0, 10, 6)]  # IoU 1 and 0.6
+    assert accuracy(preds, gts, jaccards=(0.25, 0.5, 0.7)) == {0.25: 1.0, 0.5: 1.0, 0.7: 0.5}
+    with pytest.raises(ValueError):
+        accuracy(preds, gts[:1])
+
+
+def test_point_metric_ignores_angle():
+    gt = [Grasp(50, 50, 0.0, 40, 20).to_rectangle()]
+    assert point_correct(Grasp(55, 50, math.pi / 2, 10, 5), gt, max_distance=5)
+    assert not point_correct(Grasp(56, 50, 0, 40, 20), gt, max_distance=5)
+    assert point_accuracy([Grasp(50, 50, 1, 1, 1)], [gt]) == 1.0
+
+
+def monte_carlo_iou(a, b, rng, n=400_000):
+    """Independent IoU: sample points uniformly in the joint bounding box, test them by cross products."""
+    corners = np.concatenate([a.corners, b.corners])
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    points = rng.uniform(lo, hi, size=(n, 2))
+
+    def inside(poly):
+        edges = np.roll(poly, -1, axis=0) - poly
+        rel = points[:, None, :] - poly[None, :, :]
+        cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
+        return np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)
+
+    ia, ib = inside(a.corners), inside(b.corners)
+    return (ia & ib).sum() / max((ia | ib).sum(), 1)
+
+
+def test_iou_agrees_with_an_independent_monte_carlo_estimate():
+    rng = np.random.default_rng(0)
+    for _ in range(25):
+        a = Grasp(*rng.uniform(40, 60, 2), rng.uniform(-1.6, 1.6), *rng.uniform(10, 40, 2)).to_rectangle()
+        b = Grasp(*rng.uniform(40, 60, 2), rng.uniform(-1.6, 1.6), *rng.uniform(10, 40, 2)).to_rectangle()
+        exact = iou(a, b)
+        assert exact == pytest.approx(monte_carlo_iou(a, b, rng), abs=0.01)
+        assert iou(a, b, method="raster") == pytest.approx(exact, abs=0.08)  # pixel rounding on small boxes
