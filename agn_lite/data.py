@@ -1,0 +1,289 @@
+"""From Cornell-format samples to training tensors: preprocessing, crops, augmentation, splits.
+
+Introduced in notebook 02 (crops and augmentation) and used by notebook 03 (training).
+
+* :func:`preprocess` -- the ONE function that turns an RGB (and/or depth) image into
+  the network's input. Training, evaluation and ``predict`` on a new image all call
+  it, so they cannot drift apart (GR-ConvNet normalises depth differently at
+  inference than in training: a known bug this avoids).
+* :class:`GraspDataset` -- a square crop of each sample (224 px by default, at the
+  image's own scale, so widths stay in the original pixels), its 4 target maps and
+  its ground-truth rectangles in the crop's pixel frame. With ``augment=True`` one
+  random affine transform (rotation, zoom, shift) moves image, depth and rectangles
+  together, and the maps are drawn from the moved rectangles, so they stay exact.
+* :func:`split_samples` / :func:`k_folds` -- image-wise and object-wise splits.
+
+Crop centring (``crop=``):
+
+* ``"gt_centre"`` -- the standard protocol of GG-CNN and GR-ConvNet: the crop is centred
+  on the mean of the ground-truth corners, at test time too. The network is thus
+  told where the object is: this **leaks the label position** and flatters accuracy.
+* ``"image_centre"`` -- the honest alternative: the crop is centred on the image.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+
+from .cornell import CornellSample, load_depth, load_rgb
+from .errors import InputError
+from .grasp import GraspRectangle, load_cornell_rectangles
+from .maps import draw_maps, encode
+
+INPUTS = ("rgb", "depth", "rgbd")
+CROPS = ("gt_centre", "image_centre")
+
+
+def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, input: str = "rgb") -> np.ndarray:
+    """Normalise an image into the network's input, a float32 array C x H x W.
+
+    * RGB: scaled to [0, 1], minus the image's own mean (one scalar), as in GG-CNN.
+    * Depth: minus its own mean, clipped to [-1, 1] (metres: the object's relief).
+    * ``input="rgbd"`` stacks the channels as R, G, B, D.
+
+    Introduced in notebook 02; the dataset, the evaluation and ``predict`` all use it.
+    """
+    if input not in INPUTS:
+        raise InputError(f"input must be one of {', '.join(INPUTS)}; got {input!r}")
+    channels = []
+    if input in ("rgb", "rgbd"):
+        if rgb is None:
+            raise InputError(f"input={input!r} needs an RGB image")
+        image = np.asarray(rgb, np.float32) / 255.0
+        channels.append((image - image.mean()).transpose(2, 0, 1))
+    if input in ("depth", "rgbd"):
+        if depth is None:
+            raise InputError(f"input={input!r} needs a depth image (pcdXXXXd.tiff)")
+        d = np.asarray(depth, np.float32)
+        channels.append(np.clip(d - d.mean(), -1.0, 1.0)[None])
+    return np.ascontiguousarray(np.concatenate(channels), dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """Ranges of the random training transform (the paper: random crop, zoom, rotation).
+
+    Rotation is any angle in [-max_rotation, max_rotation]; zoom multiplies the image by
+    a factor drawn log-uniformly in [1 / max_zoom, max_zoom]; the crop centre moves by
+    up to ``max_shift`` pixels in x and y. Zoom stays near 1 because widths are
+    learned in pixels: a 2x zoom (GG-CNN's range) would push many openings past 150 px.
+    """
+
+    max_rotation: float = math.pi
+    max_zoom: float = 1.25
+    max_shift: float = 20.0
+
+
+def crop_transform(centre, output_size: int, rotation: float = 0.0, zoom: float = 1.0) -> np.ndarray:
+    """The 2x3 affine map from image pixels to crop pixels.
+
+    ``centre`` (x, y) in the image goes to the crop's centre; the image is rotated by
+    ``rotation`` radians (counter-clockwise on screen, like grasp angles) and scaled by
+    ``zoom`` about it.
+    """
+    c, s = math.cos(rotation) * zoom, math.sin(rotation) * zoom
+    # On screen (y down) a counter-clockwise turn maps (dx, dy) to (c dx + s dy, -s dx + c dy).
+    linear = np.array([[c, s], [-s, c]])
+    offset = np.array([output_size / 2 - 0.5] * 2) - linear @ np.asarray(centre, float)
+    return np.hstack([linear, offset[:, None]])
+
+
+class GraspDataset(torch.utils.data.Dataset):
+    """Cornell-format samples (real or synthetic) as ``(input, targets, rectangles)``.
+
+    * ``input``: float32 tensor C x S x S from :func:`preprocess` (S = ``output_size``).
+    * ``targets``: float32 tensor 4 x S x S -- quality, cos 2theta, sin 2theta, width / 150.
+    * ``rectangles``: float32 tensor K x 4 x 2, the positive rectangles in crop pixels.
+
+    Label files are read once, here. Samples whose positives are all unusable (NaN)
+    are skipped with a warning; their count is ``self.skipped``. Decoded images are
+    cached in memory when ``cache=True`` (about 2 MB per 640 x 480 RGB-D sample).
+    Use :meth:`collate` as the DataLoader's ``collate_fn`` (rectangle counts vary).
+    Introduced in notebook 02.
+    """
+
+    def __init__(self, samples: list[CornellSample], output_size: int = 224, input: str = "rgb",
+                 crop: str = "gt_centre", augment: bool | Augmentation = False, cache: bool = True,
+                 seed: int | None = None):
+        if input not in INPUTS:
+            raise InputError(f"input must be one of {', '.join(INPUTS)}; got {input!r}")
+        if crop not in CROPS:
+            raise InputError(f"crop must be one of {', '.join(CROPS)}; got {crop!r}")
+        if not samples:
+            raise InputError("the dataset has no samples")
+        self.output_size, self.input, self.crop, self.cache = output_size, input, crop, cache
+        self.augmentation = Augmentation() if augment is True else (augment or None)
+        self.rng = np.random.default_rng(seed)
+        self.samples, self.rectangles, self.skipped = [], [], 0
+        for sample in samples:
+            if input != "rgb" and sample.depth is None:
+                raise InputError(f"input={input!r} needs depth, but '{sample.rgb.with_name(f'pcd{sample.id}d.tiff')}'"
+                                 f" is missing (RGB-only data: use input='rgb')")
+            rects, _ = load_cornell_rectangles(sample.positives, return_dropped=True)
+            if not rects:
+                self.skipped += 1
+                continue
+            self.samples.append(sample)
+            self.rectangles.append(np.stack([r.corners for r in rects]))
+        if self.skipped:
+            warnings.warn(f"skipped {self.skipped} sample(s) without a usable positive rectangle", stacklevel=2)
+        if not self.samples:
+            raise InputError("no sample has a usable positive rectangle")
+        self._images: dict[int, tuple] = {}
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def images(self, index: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The full-size ``(rgb, depth)`` of sample ``index`` (depth ``None`` for RGB input)."""
+        if index in self._images:
+            return self._images[index]
+        sample = self.samples[index]
+        rgb = load_rgb(sample.rgb) if self.input != "depth" else None
+        depth = load_depth(sample.depth) if self.input != "rgb" else None
+        if rgb is not None and depth is not None and rgb.shape[:2] != depth.shape:
+            raise InputError(f"'{sample.depth}' is {depth.shape[1]}x{depth.shape[0]} but '{sample.rgb}' is "
+                             f"{rgb.shape[1]}x{rgb.shape[0]}: RGB and depth must have the same size")
+        size = (rgb if rgb is not None else depth).shape[:2]
+        if min(size) < self.output_size:
+            raise InputError(f"'{sample.rgb}' is {size[1]}x{size[0]}: smaller than the "
+                             f"{self.output_size}x{self.output_size} crop (expected Cornell's 640x480)")
+        if self.cache:
+            self._images[index] = (rgb, depth)
+        return rgb, depth
+
+    def crop_centre(self, index: int) -> np.ndarray:
+        """Where the crop is centred in the image, ``(x, y)``, according to ``self.crop``."""
+        if self.crop == "gt_centre":
+            return self.rectangles[index].reshape(-1, 2).mean(axis=0)
+        rgb, depth = self.images(index)
+        height, width = (rgb if rgb is not None else depth).shape[:2]
+        return np.array([width / 2 - 0.5, height / 2 - 0.5])
+
+    def transform(self, index: int) -> np.ndarray:
+        """The 2x3 image -> crop transform for this draw: random when augmenting, fixed otherwise."""
+        centre = self.crop_centre(index)
+        aug = self.augmentation
+        if aug is None:
+            return crop_transform(centre, self.output_size)
+        shift = self.rng.uniform(-aug.max_shift, aug.max_shift, size=2)
+        rotation = self.rng.uniform(-aug.max_rotation, aug.max_rotation)
+        zoom = math.exp(self.rng.uniform(-math.log(aug.max_zoom), math.log(aug.max_zoom)))
+        return crop_transform(centre + shift, self.output_size, rotation, zoom)
+
+    def __getitem__(self, index: int):
+        rgb, depth = self.images(index)
+        matrix = self.transform(index)
+        size = (self.output_size, self.output_size)
+        warp = dict(dsize=size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        rgb = cv2.warpAffine(rgb, matrix, **warp) if rgb is not None else None
+        depth = cv2.warpAffine(depth, matrix, **warp) if depth is not None else None
+        rects = [GraspRectangle(c).transformed(matrix) for c in self.rectangles[index]]
+        targets = encode(*draw_maps(rects, size))
+        corners = np.stack([r.corners for r in rects]).astype(np.float32)
+        return (torch.from_numpy(preprocess(rgb, depth, self.input)), torch.from_numpy(targets),
+                torch.from_numpy(corners))
+
+    @staticmethod
+    def collate(batch):
+        """Stack inputs and targets; keep the per-image rectangle tensors in a list."""
+        inputs, targets, rects = zip(*batch)
+        return torch.stack(inputs), torch.stack(targets), list(rects)
+
+
+def _has_object_ids(samples: list[CornellSample]) -> bool:
+    return all(s.object_id is not None for s in samples)
+
+
+def _shuffled_objects(samples: list[CornellSample], rng: np.random.Generator) -> list[list[int]]:
+    """Sample indices grouped by ``object_id``, the groups in random order."""
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(samples):
+        groups.setdefault(s.object_id, []).append(i)
+    groups_list = list(groups.values())
+    return [groups_list[i] for i in rng.permutation(len(groups_list))]
+
+
+def _pick(samples, test_indices):
+    test = set(test_indices)
+    return [s for i, s in enumerate(samples) if i not in test], [s for i, s in enumerate(samples) if i in test]
+
+
+def split_samples(samples: list[CornellSample], kind: str = "image", fraction: float = 0.1,
+                  seed: int = 0) -> tuple[list[CornellSample], list[CornellSample]]:
+    """Split into ``(train, test)`` with about ``fraction`` of the images in test.
+
+    * ``kind="image"``: images shuffled with ``seed`` (the paper's "image-wise" split).
+    * ``kind="object"``: no object on both sides. Objects come from ``object_id``
+      (the synthetic set records it) and are shuffled with ``seed``. Real Cornell
+      publishes no image -> object table; consecutive ids mostly show the same
+      object, so without ids the test set is the last contiguous block of ids (the
+      anchors' "object-wise" split). That is an approximation: say so when reporting
+      (:func:`split_description`).
+
+    Introduced in notebook 03.
+    """
+    if kind not in ("image", "object"):
+        raise InputError(f"split kind must be 'image' or 'object'; got {kind!r}")
+    if not 0 < fraction < 1:
+        raise InputError(f"split fraction must be between 0 and 1; got {fraction}")
+    if len(samples) < 2:
+        raise InputError(f"cannot split {len(samples)} sample(s) into train and test")
+    rng = np.random.default_rng(seed)
+    n_test = max(1, round(fraction * len(samples)))
+    if kind == "image":
+        return _pick(samples, rng.permutation(len(samples))[:n_test].tolist())
+    if not _has_object_ids(samples):
+        return _pick(samples, range(len(samples) - n_test, len(samples)))
+    groups = _shuffled_objects(samples, rng)
+    if len(groups) < 2:
+        raise InputError("an object-wise split needs at least two objects")
+    test: list[int] = []
+    for group in groups[:-1]:  # the last object always stays in train
+        if len(test) >= n_test:
+            break
+        test.extend(group)
+    return _pick(samples, test)
+
+
+def split_description(samples: list[CornellSample], kind: str) -> str:
+    """One line saying how a split was made, for reports and evaluation results."""
+    if kind == "image":
+        return "image-wise (shuffled images)"
+    if _has_object_ids(samples):
+        return "object-wise (grouped by recorded object id)"
+    return "object-wise approximation (contiguous image ids: no image->object table exists)"
+
+
+def k_folds(samples: list[CornellSample], k: int = 5, kind: str = "image", seed: int = 0):
+    """Yield ``(train, test)`` for each of ``k`` disjoint test folds that together cover every sample.
+
+    Train a fresh model per fold (TF-Grasp trains one network across all folds, so
+    each later fold has already seen its test images). Object-wise folds keep each
+    object in one fold: recorded objects are dealt largest first to the smallest
+    fold; without object ids the folds are contiguous blocks of ids.
+    """
+    if not 2 <= k <= len(samples):
+        raise InputError(f"k must be between 2 and the number of samples ({len(samples)}); got {k}")
+    if kind not in ("image", "object"):
+        raise InputError(f"split kind must be 'image' or 'object'; got {kind!r}")
+    rng = np.random.default_rng(seed)
+    if kind == "image":
+        folds = [part.tolist() for part in np.array_split(rng.permutation(len(samples)), k)]
+    elif not _has_object_ids(samples):
+        folds = [part.tolist() for part in np.array_split(np.arange(len(samples)), k)]
+    else:
+        groups = _shuffled_objects(samples, rng)
+        if len(groups) < k:
+            raise InputError(f"{len(groups)} objects cannot make {k} object-wise folds")
+        folds = [[] for _ in range(k)]
+        for group in sorted(groups, key=len, reverse=True):  # stable: ties keep the shuffled order
+            min(folds, key=len).extend(group)
+    for fold in folds:
+        yield _pick(samples, fold)
