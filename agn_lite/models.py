@@ -1,0 +1,221 @@
+"""The networks: AGN (attention-gated FCN), the same FCN without gates, and GG-CNN.
+
+Notebook 03 (``03_fcn_vs_attention.ipynb``) introduces these classes. All three take an
+N×C×H×W image batch and return N×4×H×W per-pixel grasp maps, channels in the order
+(quality, cos 2θ, sin 2θ, width/150). Outputs are linear (no sigmoid), as in GG-CNN.
+
+AGN (default RGB input: 7,406 learnable parameters; the paper says ~7.1k)::
+
+    x  C×H×W
+    enc1  conv 3×3 stride 2, C→8     H/2 ------------------------- f1 -------.
+    enc2  conv 3×3 stride 2, 8→8     H/4 ---------- f2 -------.               |
+    enc3  conv 3×3 stride 2, 8→16    H/8                      |               |
+    mid   conv 3×3 dilation 2, 16→16 H/8                      v               |
+    up ×2 (bilinear) --------------- g2 (16 ch) --------> [gate2] --> f2·α2   |
+    dec2  conv 3×3 on cat(g2, f2·α2), 24→8   H/4                              v
+    up ×2 (bilinear) --------------- g1 (8 ch) ------------------------> [gate1] --> f1·α1
+    dec1  conv 3×3 on cat(g1, f1·α1), 16→8   H/2
+    head  conv 1×1 8→4, then up ×2 (bilinear)  -->  maps 4×H×W
+
+ReLU follows every conv except the head. Each gate (:class:`AttentionGate`) takes the
+skip feature f (fine, from the encoder) and the gating signal g (the decoder feature one
+level coarser, upsampled to f's grid) and scales every skip pixel by α in (0, 1); the
+alphas come back coarse to fine, [α2, α1]. :class:`FCN` is the same network with the
+two gates removed (the skip goes straight into the concatenation): 7,228 parameters for
+RGB, i.e. AGN minus the gates' 105 + 73. :class:`GGCNN` re-implements Morrison et al.'s
+GG-CNN (62,420 parameters for depth input) as the baseline.
+"""
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from agn_lite.errors import InputError
+
+INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}
+MODEL_NAMES = ("agn", "fcn", "ggcnn")
+
+
+def _channels(mode):
+    if mode not in INPUT_CHANNELS:
+        raise InputError(f"unknown input mode {mode!r}; choose one of {', '.join(INPUT_CHANNELS)}")
+    return INPUT_CHANNELS[mode]
+
+
+def _up(t, size):
+    return F.interpolate(t, size=size, mode="bilinear", align_corners=False)
+
+
+class Conv1x1(nn.Conv2d):
+    """A 1×1 convolution computed as a matrix product (same weights, same result).
+
+    On thin CPU feature maps oneDNN's 1×1 conv path is several times slower than matmul.
+    """
+
+    def __init__(self, cin, cout, bias=True):
+        super().__init__(cin, cout, 1, bias=bias)
+
+    def forward(self, x):
+        n, _, h, w = x.shape
+        wt = self.weight.flatten(1).expand(n, -1, -1)  # (N, O, C) @ (N, C, HW) -> (N, O, HW)
+        if self.bias is None:
+            y = torch.bmm(wt, x.flatten(2))
+        else:
+            y = torch.baddbmm(self.bias[None, :, None], wt, x.flatten(2))
+        return y.view(n, -1, h, w)
+
+
+class AttentionGate(nn.Module):
+    """Additive attention gate (paper Eq. 2-3): ``α = sigmoid(ψ(ReLU(W_g·g + W_x·f)))``.
+
+    ``forward(f, g)`` returns ``(f * α, α)`` with α of shape N×1×h×w. f is the skip
+    feature (the tensor that gets gated); g is the gating signal from the coarser
+    decoder level. *g* is the one resampled: bilinearly to f's h×w, before W_g (the gate
+    does it when the sizes differ). W_x is a 1×1 conv without bias, W_g and ψ are 1×1
+    convs with bias (ψ's bias is b_ψ). Set ``enabled = False`` to switch the gate off
+    (α := 1): it then returns ``(f, ones)``.
+    """
+
+    def __init__(self, skip_channels, gate_channels, inter_channels):
+        super().__init__()
+        self.W_x = Conv1x1(skip_channels, inter_channels, bias=False)
+        self.W_g = Conv1x1(gate_channels, inter_channels)
+        self.psi = Conv1x1(inter_channels, 1)
+        self.enabled = True
+
+    def forward(self, f, g):
+        if not self.enabled:
+            return f, f.new_ones(f.shape[0], 1, *f.shape[-2:])
+        if g.shape[-2:] != f.shape[-2:]:
+            g = _up(g, f.shape[-2:])
+        alpha = torch.sigmoid(self.psi(F.relu(self.W_g(g) + self.W_x(f))))
+        return f * alpha, alpha
+
+
+def _conv(cin, cout, stride=1, dilation=1):
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, padding=dilation, dilation=dilation),
+                         nn.ReLU(inplace=True))
+
+
+class AGN(nn.Module):
+    """Attention Grasping Network: an encoder-decoder FCN with attention-gated skips.
+
+    See the module docstring for the layer diagram. Input sides must be divisible by
+    ``stride`` (8). ``model(x)`` returns N×4×H×W maps; ``model(x, return_attention=True)``
+    returns ``(maps, alphas)`` with alphas ``[α2 (H/4×W/4), α1 (H/2×W/2)]``, coarse to
+    fine. Parameters: 7,406 (rgb), 7,262 (depth), 7,478 (rgbd); with
+    ``attention=False`` (= :class:`FCN`) 178 fewer: 7,228 / 7,084 / 7,300.
+    No BatchNorm: the net is shallow enough to train without it, and train and eval
+    mode then compute the same function (nothing to go wrong with batch 8 or batch 1).
+    """
+
+    stride = 8
+
+    def __init__(self, input="rgb", attention=True):
+        super().__init__()
+        self.input, self.attention = input, attention
+        self.in_channels = _channels(input)
+        # Strided from the first conv: full-resolution convs would dominate the run time.
+        self.enc1 = _conv(self.in_channels, 8, stride=2)
+        self.enc2 = _conv(8, 8, stride=2)
+        self.enc3 = _conv(8, 16, stride=2)
+        self.mid = _conv(16, 16, dilation=2)  # dilation: wider receptive field, no extra weights
+        self.dec2 = _conv(16 + 8, 8)
+        self.dec1 = _conv(8 + 8, 8)
+        self.head = Conv1x1(8, 4)
+        # FCN: no gates at all (not merely disabled ones), so it has fewer parameters.
+        self.gate2 = AttentionGate(8, 16, 4) if attention else None
+        self.gate1 = AttentionGate(8, 8, 4) if attention else None
+
+    def _check(self, x):
+        name = type(self).__name__
+        if x.dim() != 4 or x.shape[1] != self.in_channels:
+            raise InputError(f"{name}({self.input!r}) expects N×{self.in_channels}×H×W input, "
+                             f"got shape {tuple(x.shape)}")
+        h, w = x.shape[-2:]
+        s = self.stride
+        if h % s or w % s:
+            raise InputError(f"input of {h}×{w}: both sides must be divisible by {s} for {name}; "
+                             f"pad or resize (e.g. to {h // s * s or s}×{w // s * s or s})")
+
+    def _skip(self, gate, f, g, alphas):
+        if gate is None:
+            return f
+        f, alpha = gate(f, g)
+        alphas.append(alpha)
+        return f
+
+    def forward(self, x, return_attention=False):
+        self._check(x)
+        alphas = []
+        f1 = self.enc1(x)
+        f2 = self.enc2(f1)
+        g2 = _up(self.mid(self.enc3(f2)), f2.shape[-2:])  # upsampled once: gate signal and decoder input
+        d2 = self.dec2(torch.cat([g2, self._skip(self.gate2, f2, g2, alphas)], 1))
+        g1 = _up(d2, f1.shape[-2:])
+        d1 = self.dec1(torch.cat([g1, self._skip(self.gate1, f1, g1, alphas)], 1))
+        # A 1×1 conv commutes with bilinear upsampling, so apply it first on 4× fewer pixels.
+        maps = _up(self.head(d1), x.shape[-2:])
+        return (maps, alphas) if return_attention else maps
+
+
+class FCN(AGN):
+    """The paper's "model without attention": :class:`AGN` with identity skips (no gates)."""
+
+    def __init__(self, input="rgb"):
+        super().__init__(input, attention=False)
+
+
+class GGCNN(nn.Module):
+    """GG-CNN (Morrison et al.), re-implemented from its published description.
+
+    conv 9×9 s3 → 32, 5×5 s2 → 16, 3×3 s2 → 8, transposed 3×3 s2 → 8, 5×5 s2 → 16,
+    9×9 s3 → 32 (ReLU after each), then four 2×2 conv heads 32 → 1. Parameters: 62,420
+    (depth), 67,604 (rgb), 70,196 (rgbd). The layer arithmetic returns exactly H×W when
+    both sides are multiples of 12; other inputs are edge-replicate padded at the bottom
+    and right up to the next multiple of 12 and the maps cropped back, so the output is
+    always exactly H×W and pixel (i, j) of the output still belongs to pixel (i, j) of
+    the input. ``return_attention=True`` gives ``(maps, [])``.
+    """
+
+    def __init__(self, input="depth"):
+        super().__init__()
+        self.input = input
+        self.in_channels = _channels(input)
+        c = self.in_channels
+        self.features = nn.Sequential(
+            nn.Conv2d(c, 32, 9, 3, padding=3), nn.ReLU(inplace=True),
+            nn.Conv2d(32, 16, 5, 2, padding=2), nn.ReLU(inplace=True),
+            nn.Conv2d(16, 8, 3, 2, padding=1), nn.ReLU(inplace=True),
+            nn.ConvTranspose2d(8, 8, 3, 2, padding=1, output_padding=1), nn.ReLU(inplace=True),
+            nn.ConvTranspose2d(8, 16, 5, 2, padding=2, output_padding=1), nn.ReLU(inplace=True),
+            nn.ConvTranspose2d(16, 32, 9, 3, padding=3, output_padding=1), nn.ReLU(inplace=True),
+        )
+        # Four separate heads, as published (same count as one 2×2 conv with 4 outputs).
+        self.heads = nn.ModuleList(nn.Conv2d(32, 1, 2) for _ in range(4))
+
+    def forward(self, x, return_attention=False):
+        if x.dim() != 4 or x.shape[1] != self.in_channels:
+            raise InputError(f"GGCNN({self.input!r}) expects N×{self.in_channels}×H×W input, "
+                             f"got shape {tuple(x.shape)}")
+        h, w = x.shape[-2:]
+        ph, pw = -h % 12, -w % 12
+        if ph or pw:
+            x = F.pad(x, (0, pw, 0, ph), mode="replicate")
+        z = self.features(x)
+        maps = torch.cat([head(z) for head in self.heads], 1)[..., :h, :w]
+        return (maps, []) if return_attention else maps
+
+
+def build_model(name, input="rgb"):
+    """Return a fresh ``"agn"``, ``"fcn"`` or ``"ggcnn"`` for ``input`` in INPUT_CHANNELS."""
+    classes = {"agn": AGN, "fcn": FCN, "ggcnn": GGCNN}
+    key = str(name).lower()
+    if key not in classes:
+        raise InputError(f"unknown model {name!r}; choose one of {', '.join(MODEL_NAMES)}")
+    return classes[key](input=input)
+
+
+def count_parameters(model):
+    """Number of learnable (``requires_grad``) parameters."""
+    return sum(p.numel() for p in model.parameters() if p.requires_grad)
