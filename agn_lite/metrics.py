@@ -73,8 +73,17 @@ def match_table(pred, ground_truths, method: str = "exact") -> tuple[np.ndarray,
     return ious, angles
 
 
-def _correct_from_tables(tables, jaccard: float, angle_tol_deg: float) -> bool:
-    return any(bool(np.any((ious > jaccard) & (angles <= angle_tol_deg))) for ious, angles in tables)
+def best_iou(pred, ground_truths, angle_tol_deg: float = 30.0, method: str = "exact") -> float:
+    """The highest IoU over all (prediction, ground truth) pairs that pass the angle test; 0 if none.
+
+    The rectangle metric in one number: an image is correct at threshold J exactly
+    when ``best_iou > J``. ``pred`` may be one grasp or a top-k list.
+    """
+    best = 0.0
+    for p in _as_list(pred):
+        ious, angles = match_table(p, ground_truths, method)
+        best = max(best, float(np.max(ious, initial=0.0, where=angles <= angle_tol_deg)))
+    return best
 
 
 def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float = 30.0,
@@ -85,8 +94,7 @@ def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float 
     correct if any is). No prediction, or no ground truth, is incorrect.
     Introduced in notebook 05.
     """
-    tables = [match_table(p, ground_truths, method) for p in _as_list(pred)]
-    return _correct_from_tables(tables, jaccard, angle_tol_deg)
+    return best_iou(pred, ground_truths, angle_tol_deg, method) > jaccard
 
 
 def accuracy(predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float = 30.0,
@@ -102,8 +110,8 @@ def accuracy(predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float
         raise ValueError(f"{len(predictions)} predictions for {len(ground_truths)} images")
     if not predictions:
         raise ValueError("accuracy of an empty set of images is undefined")
-    tables = [[match_table(p, gts, method) for p in _as_list(pred)] for pred, gts in zip(predictions, ground_truths)]
-    return {float(j): float(np.mean([_correct_from_tables(t, j, angle_tol_deg) for t in tables])) for j in jaccards}
+    bests = np.array([best_iou(p, g, angle_tol_deg, method) for p, g in zip(predictions, ground_truths)])
+    return {float(j): float(np.mean(bests > j)) for j in jaccards}
 
 
 def point_correct(pred, ground_truths, max_distance: float = 20.0) -> bool:

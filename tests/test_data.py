@@ -1,4 +1,3 @@
-import cv2
 import numpy as np
 import pytest
 import torch
@@ -6,21 +5,11 @@ import torch
 from agn_lite.cornell import CornellSample, find_cornell_samples, load_rgb
 from agn_lite.data import GraspDataset, k_folds, preprocess, split_description, split_samples
 from agn_lite.errors import InputError
-from agn_lite.grasp import Grasp, GraspRectangle, save_cornell_rectangles
+from agn_lite.grasp import Grasp, GraspRectangle
+
+from .samples import write_sample
 from agn_lite.maps import decode, detect_grasps
 from agn_lite.metrics import is_correct
-
-
-def write_sample(folder, sample_id, grasps, size=(480, 640), depth=True):
-    """A grey image with each grasp's rectangle painted white (so we can see where the labels went)."""
-    rgb = np.full((*size, 3), 90, np.uint8)
-    rects = [g.to_rectangle() for g in grasps]
-    for r in rects:
-        cv2.fillPoly(rgb, [np.round(r.corners).astype(np.int32)], (255, 255, 255))
-    cv2.imwrite(str(folder / f"pcd{sample_id}r.png"), rgb)
-    save_cornell_rectangles(folder / f"pcd{sample_id}cpos.txt", rects)
-    if depth:
-        cv2.imwrite(str(folder / f"pcd{sample_id}d.tiff"), np.full(size, 0.6, np.float32))
 
 
 @pytest.fixture
