@@ -1,0 +1,59 @@
+"""Evaluate a network on a dataset with the rectangle metric (notebook 05; ``python -m agn_lite evaluate``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .data import GraspDataset
+from .grasp import GraspRectangle
+from .inference import grasps_from_output, predict_maps
+from .metrics import JACCARDS, best_iou, point_correct
+
+
+def grasp_loss(output: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """The training loss: the sum over the 4 maps of their mean squared error (as GG-CNN)."""
+    return ((output - targets) ** 2).mean(dim=(0, 2, 3)).sum()
+
+
+def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCARDS, angle_tol_deg: float = 30.0,
+                   top_n: int = 1, batch_size: int = 16) -> dict:
+    """Rectangle-metric accuracy of ``model`` on every image of ``dataset`` (never augmented).
+
+    Returns a dict with ``n_images``, ``accuracy`` (``{"0.25": ...}`` per Jaccard
+    threshold), ``point_accuracy`` (centre within 20 px), ``mean_iou`` (per image, the
+    best IoU with a ground truth within the angle tolerance, averaged), ``loss`` and
+    ``images``: per image its id, the top prediction and, per threshold, whether it passed.
+    """
+    if dataset.augmentation is not None:
+        raise ValueError("evaluation must not use an augmented dataset")
+    model.eval()
+    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0,
+                                         collate_fn=GraspDataset.collate)
+    images, losses = [], []
+    for inputs, targets, corners in loader:
+        outputs = predict_maps(model, inputs)
+        losses.append(float(grasp_loss(torch.from_numpy(outputs), targets)) * len(inputs))
+        for output, rect_corners in zip(outputs, corners):
+            truth = [GraspRectangle(c) for c in rect_corners.numpy()]
+            grasps = grasps_from_output(output, n=top_n)
+            best = best_iou(grasps, truth, angle_tol_deg)  # correct at J exactly when best > J
+            images.append({
+                "id": dataset.samples[len(images)].id,
+                "grasp": None if not grasps else [round(v, 2) for v in (grasps[0].x, grasps[0].y,
+                                                                       grasps[0].angle, grasps[0].width)],
+                "best_iou": best,
+                "correct": {f"{j:.2f}": best > j for j in jaccards},
+                "point_correct": point_correct(grasps, truth) if grasps else False,
+            })
+    n = len(images)
+    return {
+        "n_images": n,
+        "accuracy": {f"{j:.2f}": float(np.mean([im["correct"][f"{j:.2f}"] for im in images])) for j in jaccards},
+        "point_accuracy": float(np.mean([im["point_correct"] for im in images])),
+        "mean_iou": float(np.mean([im["best_iou"] for im in images])),
+        "loss": sum(losses) / n,
+        "angle_tol_deg": angle_tol_deg,
+        "crop": dataset.crop,
+        "images": images,
+    }

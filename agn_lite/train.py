@@ -1,0 +1,205 @@
+"""Training: ``python -m agn_lite train`` (notebook 03 calls :func:`train` directly).
+
+Defaults follow the paper: Adam, learning rate 0.001, batch 8, 30 epochs, a 90/10
+train/test split. Two choices the paper leaves open are made explicit here:
+
+* **What an epoch is.** With 54 training images, one pass is 7 batches: far too
+  little to learn from. An epoch here is ``batches_per_epoch`` (default 25) batches
+  of freshly augmented crops drawn with replacement, as GG-CNN does (it uses 1000).
+* **Where the model is selected.** The test split (``test_fraction``) is set aside
+  first and never looked at. From the rest, ``val_fraction`` becomes a validation
+  split; ``best.pt`` is the epoch with the best validation accuracy. (The reference
+  codebases select on the split they report: a leak.)
+
+Everything is seeded: on a CPU two runs with the same config give identical
+weights. Each epoch writes ``last.pt`` (weights, optimiser, history) and, when
+better, ``best.pt``, both atomically, plus ``history.json``; ``resume=True`` carries
+on from ``last.pt``. Under ``torchrun`` the same code runs DistributedDataParallel
+(gloo on CPU, nccl on GPU): each process draws its own share of every epoch's
+batches, and rank 0 validates and writes the files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from tqdm.auto import tqdm
+
+from .checkpoint import read_checkpoint, save_checkpoint, write_json
+from .cornell import find_cornell_samples
+from .data import GraspDataset, split_description, split_samples
+from .errors import InputError
+from .evaluate import evaluate_model, grasp_loss
+from .models import build_model, count_parameters
+
+
+@dataclass
+class TrainConfig:
+    """Everything that defines a training run; stored in every checkpoint."""
+
+    data: str
+    model: str = "agn"
+    input: str = "rgb"
+    epochs: int = 30
+    batches_per_epoch: int = 25
+    batch_size: int = 8
+    lr: float = 1e-3
+    seed: int = 0
+    split: str = "image"
+    test_fraction: float = 0.1
+    val_fraction: float = 0.1
+    output_size: int = 224
+    crop: str = "gt_centre"
+    max_images: int | None = None  # use only the first N samples (quick runs)
+    normalisation: str = "rgb/255 minus image mean; depth minus mean, clipped to [-1, 1]"
+    extra: dict = field(default_factory=dict)
+
+
+def make_splits(config: TrainConfig):
+    """``(train, val, test)`` sample lists, reproducible from the config alone."""
+    samples = find_cornell_samples(config.data)[: config.max_images]
+    trainval, test = split_samples(samples, config.split, config.test_fraction, config.seed)
+    train, val = split_samples(trainval, config.split, config.val_fraction, config.seed + 1)
+    return train, val, test
+
+
+def epoch_indices(n_samples: int, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1) -> list[int]:
+    """The sample indices of one epoch for one process: seeded by (seed, epoch), sharded by rank.
+
+    This is the distributed sampler: every process computes the same global list and
+    takes every ``world``-th entry, so ranks never overlap and a resumed run draws
+    exactly what the uninterrupted run would have.
+    """
+    rng = np.random.default_rng([config.seed, epoch])
+    total = config.batches_per_epoch * config.batch_size * world
+    return rng.integers(0, n_samples, size=total)[rank::world].tolist()
+
+
+def _weights_digest(model: torch.nn.Module) -> str:
+    digest = hashlib.sha256()
+    for value in model.state_dict().values():
+        digest.update(value.detach().cpu().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def _setup_distributed(device: str):
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world == 1:
+        return 0, 1
+    backend = "nccl" if device.startswith("cuda") else "gloo"
+    dist.init_process_group(backend)
+    return dist.get_rank(), world
+
+
+def resolve_device(device: str = "auto") -> str:
+    """``auto`` -> ``cuda`` when a GPU is usable, else ``cpu`` (never a hard-coded ``cuda:0``)."""
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise InputError(f"--device {device}: no CUDA GPU is available here (use --device cpu or auto)")
+    if device != "cpu" and not device.startswith("cuda"):
+        raise InputError(f"--device must be auto, cpu or cuda[:N]; got {device!r}")
+    return device
+
+
+def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = False, progress: bool = True) -> dict:
+    """Train one model; write ``best.pt``, ``last.pt`` and ``history.json`` into ``out_dir``.
+
+    Returns the history dict (also written to ``history.json``). Introduced in notebook 03.
+    """
+    out_dir = Path(out_dir)
+    device = resolve_device(device)
+    rank, world = _setup_distributed(device)
+    if device == "cuda" and world > 1:
+        device = f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}"
+    torch.manual_seed(config.seed)
+    train_samples, val_samples, test_samples = make_splits(config)
+    dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True)
+    val_set = GraspDataset(val_samples, config.output_size, config.input, config.crop)
+    model = build_model(config.model, config.input).to(device)
+    optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
+    saved_config = dataclasses.asdict(config) | {
+        "parameters": count_parameters(model),
+        "split_description": split_description(train_samples + val_samples + test_samples, config.split),
+    }
+    history = {"config": saved_config, "epochs": [], "best_epoch": None,
+               "n_train": len(dataset), "n_val": len(val_set), "n_test": len(test_samples)}
+    start = 0
+    if resume:
+        start, history = _resume(out_dir / "last.pt", saved_config, model, optimiser, device)
+    net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    main = rank == 0
+    for epoch in range(start, config.epochs):
+        # Augmentation is seeded per epoch too, so a resumed run repeats the same crops.
+        dataset.rng = np.random.default_rng([config.seed, epoch, rank, 1])
+        loader = torch.utils.data.DataLoader(
+            torch.utils.data.Subset(dataset, epoch_indices(len(dataset), config, epoch, rank, world)),
+            batch_size=config.batch_size, num_workers=0, collate_fn=GraspDataset.collate)
+        net.train()
+        losses = []
+        bar = tqdm(loader, desc=f"epoch {epoch + 1}/{config.epochs}", leave=False, disable=not (progress and main))
+        for inputs, targets, _ in bar:
+            loss = grasp_loss(net(inputs.to(device)), targets.to(device))
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            losses.append(loss.item())
+            bar.set_postfix(loss=f"{np.mean(losses):.4f}")
+        if not main:
+            continue
+        result = evaluate_model(model, val_set)
+        record = {"epoch": epoch + 1, "train_loss": float(np.mean(losses)), "val_loss": result["loss"],
+                  "val_accuracy": result["accuracy"]["0.25"], "val_iou": result["mean_iou"]}
+        history["epochs"].append(record)
+        best = history["best_epoch"] is None or _better(record, history["epochs"][history["best_epoch"] - 1])
+        if best:
+            history["best_epoch"] = epoch + 1
+            save_checkpoint(out_dir / "best.pt", model, saved_config, epoch=epoch + 1, validation=record)
+        save_checkpoint(out_dir / "last.pt", model, saved_config, epoch=epoch + 1,
+                        optimizer=optimiser.state_dict(), history=json.dumps(history))
+        write_json(out_dir / "history.json", history)
+        if progress:
+            tqdm.write(f"epoch {epoch + 1:3d}/{config.epochs}  loss {record['train_loss']:.4f}  "
+                       f"val loss {record['val_loss']:.4f}  val acc@0.25 {record['val_accuracy']:.3f}  "
+                       f"val IoU {record['val_iou']:.3f}{'  *best' if best else ''}")
+    if world > 1:
+        digests = [None] * world
+        dist.all_gather_object(digests, _weights_digest(model))
+        if main:
+            history["ddp_weight_digests"] = digests
+            write_json(out_dir / "history.json", history)
+        dist.destroy_process_group()
+    return history
+
+
+def _better(a: dict, b: dict) -> bool:
+    """Validation accuracy first; the lower validation loss breaks ties (small splits tie often)."""
+    return (a["val_accuracy"], -a["val_loss"]) > (b["val_accuracy"], -b["val_loss"])
+
+
+_RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr", "seed", "split",
+                "test_fraction", "val_fraction", "output_size", "crop", "max_images")
+
+
+def _resume(path: Path, config: dict, model, optimiser, device):
+    if not path.is_file():
+        raise InputError(f"--resume: no '{path}' to resume from (start without --resume)")
+    payload = read_checkpoint(path, map_location=device)
+    old = payload["config"]
+    changed = [k for k in _RESUME_KEYS if old.get(k) != config.get(k)]
+    if changed:
+        raise InputError(f"--resume: '{path}' was trained with different settings ("
+                         + ", ".join(f"{k}: {old.get(k)!r} -> {config.get(k)!r}" for k in changed) + ")")
+    model.load_state_dict(payload["state_dict"])
+    optimiser.load_state_dict(payload["optimizer"])
+    history = json.loads(payload["history"])
+    history["config"]["epochs"] = config["epochs"]  # resuming may extend a run
+    return payload["epoch"], history

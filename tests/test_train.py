@@ -1,0 +1,128 @@
+import json
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from agn_lite.checkpoint import load_model, read_checkpoint, save_checkpoint
+from agn_lite.errors import InputError
+from agn_lite.models import build_model
+from agn_lite.train import TrainConfig, epoch_indices, make_splits, train
+
+TINY = dict(epochs=2, batches_per_epoch=2, batch_size=2, test_fraction=0.2, val_fraction=0.2)
+
+
+def tiny_config(data, **overrides):
+    return TrainConfig(data=str(data), model="fcn", **(TINY | overrides))
+
+
+def weights(path):
+    return torch.load(path, weights_only=True)["state_dict"]
+
+
+def test_training_writes_checkpoints_and_history(tiny_dataset, tmp_path):
+    history = train(tiny_config(tiny_dataset), tmp_path / "run", progress=False)
+    run = tmp_path / "run"
+    assert {p.name for p in run.iterdir()} == {"best.pt", "last.pt", "history.json"}  # no temp files left
+    saved = json.loads((run / "history.json").read_text())
+    assert saved == json.loads(json.dumps(history)) and len(saved["epochs"]) == 2
+    assert set(saved["epochs"][0]) == {"epoch", "train_loss", "val_loss", "val_accuracy", "val_iou"}
+    payload = torch.load(run / "best.pt", weights_only=True, map_location="cpu")
+    assert payload["config"]["model"] == "fcn" and payload["config"]["seed"] == 0
+    model, config = load_model(run / "best.pt")
+    assert config["input"] == "rgb" and not model.training
+
+
+def test_validation_and_test_splits_are_disjoint(tiny_dataset):
+    train_s, val_s, test_s = make_splits(tiny_config(tiny_dataset))
+    ids = [s.id for s in train_s + val_s + test_s]
+    assert len(ids) == len(set(ids)) == 12 and val_s and test_s
+
+
+def test_same_seed_same_weights(tiny_dataset, tmp_path):
+    train(tiny_config(tiny_dataset), tmp_path / "a", progress=False)
+    train(tiny_config(tiny_dataset), tmp_path / "b", progress=False)
+    train(tiny_config(tiny_dataset, seed=1), tmp_path / "c", progress=False)
+    a, b, c = (weights(tmp_path / r / "last.pt") for r in "abc")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], c[k]) for k in a)
+
+
+def test_resume_continues_exactly(tiny_dataset, tmp_path):
+    train(tiny_config(tiny_dataset), tmp_path / "straight", progress=False)
+    train(tiny_config(tiny_dataset, epochs=1), tmp_path / "resumed", progress=False)
+    history = train(tiny_config(tiny_dataset), tmp_path / "resumed", resume=True, progress=False)
+    assert [e["epoch"] for e in history["epochs"]] == [1, 2]
+    a, b = weights(tmp_path / "straight" / "last.pt"), weights(tmp_path / "resumed" / "last.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_resume_refuses_changed_settings(tiny_dataset, tmp_path):
+    train(tiny_config(tiny_dataset, epochs=1), tmp_path / "run", progress=False)
+    with pytest.raises(InputError, match="lr: 0.001 -> 0.01"):
+        train(tiny_config(tiny_dataset, lr=0.01), tmp_path / "run", resume=True, progress=False)
+    with pytest.raises(InputError, match="no .* to resume from"):
+        train(tiny_config(tiny_dataset), tmp_path / "other", resume=True, progress=False)
+
+
+def test_epochs_are_seeded_and_ranks_disjoint():
+    config = TrainConfig(data="", batches_per_epoch=3, batch_size=4)
+    assert epoch_indices(50, config, 0) == epoch_indices(50, config, 0) != epoch_indices(50, config, 1)
+    r0, r1 = epoch_indices(50, config, 0, 0, 2), epoch_indices(50, config, 0, 1, 2)
+    assert len(r0) == len(r1) == 12
+
+
+def test_checkpoint_of_another_architecture_is_a_clear_error(tmp_path):
+    save_checkpoint(tmp_path / "fcn.pt", build_model("fcn"), {"model": "fcn", "input": "rgb"})
+    with pytest.raises(InputError, match="holds a fcn model for rgb input, but model 'agn' was expected"):
+        load_model(tmp_path / "fcn.pt", model="agn")
+    with pytest.raises(InputError, match="input 'depth' was expected"):
+        load_model(tmp_path / "fcn.pt", input="depth")
+    # Weights that do not fit the architecture named in the config.
+    save_checkpoint(tmp_path / "lie.pt", build_model("fcn"), {"model": "agn", "input": "rgb"})
+    with pytest.raises(InputError, match="do not fit a agn model"):
+        load_model(tmp_path / "lie.pt")
+
+
+def test_foreign_and_corrupt_files_are_clear_errors(tmp_path):
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(InputError, match="not a readable AGN-lite checkpoint"):
+        read_checkpoint(tmp_path / "junk.pt")
+    torch.save(build_model("agn").state_dict(), tmp_path / "bare.pt")  # a bare state_dict, no config
+    with pytest.raises(InputError, match="not an AGN-lite checkpoint"):
+        read_checkpoint(tmp_path / "bare.pt")
+    with pytest.raises(InputError, match="not found"):
+        read_checkpoint(tmp_path / "missing.pt")
+
+
+def test_interrupted_save_keeps_the_old_checkpoint(tmp_path, monkeypatch):
+    path = tmp_path / "last.pt"
+    save_checkpoint(path, build_model("fcn"), {"model": "fcn", "input": "rgb"}, epoch=1)
+
+    def broken_save(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(torch, "save", broken_save)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(path, build_model("fcn"), {"model": "fcn", "input": "rgb"}, epoch=2)
+    monkeypatch.undo()
+    assert read_checkpoint(path)["epoch"] == 1 and [p.name for p in tmp_path.iterdir()] == ["last.pt"]
+
+
+@pytest.mark.slow
+def test_two_process_ddp_ends_with_identical_weights(tiny_dataset, tmp_path):
+    with socket.socket() as s:  # a free port for the rendezvous (torchrun cannot take port 0)
+        s.bind(("127.0.0.1", 0))
+        port = str(s.getsockname()[1])
+    env = os.environ | {"OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1",
+           "--master_port", port,
+           "-m", "agn_lite", "train", "--data", str(tiny_dataset), "--model", "fcn", "--epochs", "2",
+           "--batches-per-epoch", "2", "--batch-size", "2", "--val-fraction", "0.2", "--out", str(tmp_path / "ddp")]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    digests = json.loads((tmp_path / "ddp" / "history.json").read_text())["ddp_weight_digests"]
+    assert len(digests) == 2 and digests[0] == digests[1]
