@@ -1,0 +1,211 @@
+"""The command line: ``python -m agn_lite <command>`` (see ``--help``).
+
+Every user mistake (a wrong path, a corrupt image, a checkpoint of the wrong kind)
+is reported on one line with exit status 2, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .errors import InputError
+from .metrics import JACCARDS
+
+
+def _synth(args):
+    from .synthetic import generate_dataset
+
+    generate_dataset(args.out, n=args.n, seed=args.seed)
+    print(f"wrote {args.n} Cornell-format samples to {args.out}")
+
+
+def _data_dir(path):
+    """A user-given folder as is (a typo must fail, not fill with synthetic data), else the synthetic set."""
+    if path:
+        return path
+    from .synthetic import ensure_dataset
+
+    return str(ensure_dataset())
+
+
+def _train(args):
+    from .train import TrainConfig, train
+
+    config = TrainConfig(data=_data_dir(args.data), model=args.model, input=args.input, epochs=args.epochs,
+                         batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size, lr=args.lr,
+                         seed=args.seed, split=args.split, val_fraction=args.val_fraction, crop=args.crop)
+    history = train(config, args.out, device=args.device, resume=args.resume)
+    if history.get("best_epoch"):
+        best = history["epochs"][history["best_epoch"] - 1]
+        print(f"best epoch {best['epoch']}: validation accuracy {best['val_accuracy']:.3f}; "
+              f"checkpoints in {args.out}")
+
+
+def _evaluate(args):
+    from .checkpoint import load_model
+    from .cornell import find_cornell_samples
+    from .data import GraspDataset, split_description
+    from .evaluate import evaluate_model
+    from .train import TrainConfig, make_splits, resolve_device
+
+    model, config = load_model(args.checkpoint, map_location=resolve_device(args.device))
+    data = _data_dir(args.data)
+    if args.subset == "test":
+        keys = {k: config[k] for k in ("model", "input", "seed", "split", "test_fraction", "val_fraction",
+                                       "max_images") if k in config}
+        samples = make_splits(TrainConfig(data=data, **keys))[2]
+        split = f"test split of the checkpoint's run ({config.get('split_description', config.get('split'))})"
+    else:
+        samples = find_cornell_samples(data)
+        split = f"all {len(samples)} samples in {data}"
+    dataset = GraspDataset(samples, config.get("output_size", 224), config["input"], args.crop)
+    result = evaluate_model(model, dataset, jaccards=args.jaccard, angle_tol_deg=args.angle)
+    summary = {"model": config["model"], "input": config["input"], "checkpoint": str(args.checkpoint),
+               "data": data, "subset": args.subset, "split": split, "crop": args.crop,
+               "n_images": result["n_images"], "accuracy": result["accuracy"],
+               "point_accuracy": result["point_accuracy"], "mean_iou": result["mean_iou"],
+               "angle_tol_deg": args.angle}
+    if args.json:
+        print(json.dumps(summary))
+        return
+    print(f"{config['model']} ({config['input']}) on {summary['n_images']} images: {split}; crop {args.crop}")
+    if args.crop == "gt_centre":
+        print("  (gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
+    for j, acc in result["accuracy"].items():
+        print(f"  Jaccard > {j}, angle <= {args.angle:g} deg: {100 * acc:5.1f}%")
+    print(f"  point metric (centre within 20 px): {100 * result['point_accuracy']:.1f}%")
+
+
+def _predict(args):
+    from .checkpoint import pretrained_path
+    from .cornell import load_depth, load_rgb
+    from .inference import GraspDetector
+    from .plotting import draw_grasps
+
+    detector = GraspDetector.from_checkpoint(args.checkpoint or pretrained_path("agn", "rgb"))
+    rgb = load_rgb(args.image) if detector.input != "depth" else None
+    if detector.input != "rgb" and not args.depth:
+        raise InputError(f"this checkpoint takes {detector.input} input: pass the depth image with --depth")
+    depth = load_depth(args.depth) if args.depth else None
+    grasps = detector(rgb, depth if detector.input != "rgb" else None, n=args.n)
+    if args.out:
+        import cv2
+
+        canvas = rgb if rgb is not None else cv2.cvtColor(cv2.normalize(depth, None, 0, 255, cv2.NORM_MINMAX)
+                                                          .astype("uint8"), cv2.COLOR_GRAY2RGB)
+        if not cv2.imwrite(args.out, cv2.cvtColor(draw_grasps(canvas, grasps), cv2.COLOR_RGB2BGR)):
+            raise InputError(f"cannot write '{args.out}' (check the folder exists and the extension, e.g. .png)")
+    rows = [{"x": g.x, "y": g.y, "angle_deg": round(g.angle * 180 / 3.141592653589793, 2), "width": g.width,
+             "length": g.length, "quality": g.quality} for g in grasps]
+    if args.json:
+        print(json.dumps({"image": args.image, "grasps": rows}))
+    else:
+        for i, r in enumerate(rows, 1):
+            print(f"grasp {i}: centre ({r['x']:.0f}, {r['y']:.0f}) px, angle {r['angle_deg']:.1f} deg, "
+                  f"width {r['width']:.1f} px, quality {r['quality']:.2f}")
+        if not rows:
+            print("no grasp above the quality threshold")
+        if args.out:
+            print(f"overlay written to {args.out}")
+
+
+def _bench(args):
+    from .bench import benchmark, format_benchmark
+
+    result = benchmark(device=args.device, runs=args.runs)
+    print(json.dumps(result) if args.json else format_benchmark(result))
+
+
+def _reproduce(args):
+    from .reproduce import reproduce
+
+    report = reproduce(data=args.data, quick=args.quick, out_dir=args.out, device=args.device)
+    print(f"report written to {report}")
+
+
+def _doctor(args):
+    from .doctor import doctor
+
+    doctor()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m agn_lite", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("synth", help="generate the synthetic Cornell-format dataset")
+    p.add_argument("--out", required=True)
+    p.add_argument("--n", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(run=_synth)
+
+    p = sub.add_parser("train", help="train AGN, FCN or GG-CNN")
+    p.add_argument("--data", help="Cornell-format folder (default: the synthetic set, generated if missing)")
+    p.add_argument("--model", choices=["agn", "fcn", "ggcnn"], default="agn")
+    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--batches-per-epoch", type=int, default=25, help="an epoch = this many augmented batches")
+    p.add_argument("--out", required=True, help="run folder for best.pt, last.pt and history.json")
+    p.add_argument("--input", choices=["rgb", "depth", "rgbd"], default="rgb")
+    p.add_argument("--split", choices=["image", "object"], default="image")
+    p.add_argument("--val-fraction", type=float, default=0.1)
+    p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.set_defaults(run=_train)
+
+    p = sub.add_parser("evaluate", help="rectangle-metric accuracy of a checkpoint")
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--data", help="Cornell-format folder (default: the synthetic set)")
+    p.add_argument("--subset", choices=["test", "all"], default="test",
+                   help="test: the checkpoint run's held-out test split; all: every sample in --data")
+    p.add_argument("--jaccard", type=float, nargs="+", default=list(JACCARDS))
+    p.add_argument("--angle", type=float, default=30.0, help="angle tolerance in degrees")
+    p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=_evaluate)
+
+    p = sub.add_parser("predict", help="best grasp(s) on any image")
+    p.add_argument("image")
+    p.add_argument("--depth", help="depth TIFF, for depth or RGB-D checkpoints")
+    p.add_argument("--checkpoint", help="default: the shipped AGN (RGB) weights")
+    p.add_argument("--n", type=int, default=1, help="how many grasps")
+    p.add_argument("--out", help="write the image with the grasps drawn (PNG)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=_predict)
+
+    p = sub.add_parser("bench", help="time AGN, FCN and GG-CNN: forward, post-processing, end-to-end")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--runs", type=int, default=200)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=_bench)
+
+    p = sub.add_parser("reproduce", help="the main job: train, evaluate and benchmark; write a report")
+    p.add_argument("--data", help="Cornell-format folder (default: the synthetic set, generated if missing)")
+    p.add_argument("--quick", action="store_true", help="a 2-minute version")
+    p.add_argument("--out", default="runs/reproduce")
+    p.add_argument("--device", default="auto")
+    p.set_defaults(run=_reproduce)
+
+    p = sub.add_parser("doctor", help="print the versions that matter for widgets and what to do")
+    p.set_defaults(run=_doctor)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.run(args)
+    except InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted (checkpoints written so far are complete; 'train --resume' continues)",
+              file=sys.stderr)
+        return 130
+    return 0

@@ -1,0 +1,66 @@
+"""``agn_lite.doctor()`` / ``python -m agn_lite doctor``: why don't my sliders show?
+
+Widgets fail when the kernel's ``ipywidgets`` and the front end's
+``jupyterlab_widgets`` do not match, when the notebook runs in a kernel from another
+environment, or in editors that render widgets their own way (VS Code).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import sys
+
+PACKAGES = ("agn-lite", "ipywidgets", "jupyterlab_widgets", "widgetsnbextension", "jupyterlab", "ipykernel",
+            "torch", "numpy", "opencv-python-headless", "matplotlib", "shapely")
+
+ADVICE = """\
+If sliders do not appear ("Error displaying widget: model not found", or nothing at all):
+  1. Open the notebooks with this environment's JupyterLab:  python -m jupyter lab notebooks/
+     and pick the kernel of this environment (its Python is shown above).
+  2. ipywidgets 8 needs jupyterlab_widgets 3 in the SAME environment as JupyterLab:
+       python -m pip install -r environment.txt
+     then restart JupyterLab and reload the browser tab.
+  3. VS Code: install the "Jupyter" extension, select this environment's Python as the
+     kernel, and reload the window. If widgets still fail, use JupyterLab.
+  Every figure is also drawn statically above its widget, so the lesson reads without them."""
+
+
+def versions() -> dict[str, str]:
+    """Installed version of each package that matters for the lessons ('missing' if absent)."""
+    found = {}
+    for name in PACKAGES:
+        try:
+            found[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            found[name] = "missing"
+    return found
+
+
+def problems(found: dict[str, str]) -> list[str]:
+    """Known-bad combinations in ``found`` (as returned by :func:`versions`)."""
+    issues = [f"{name} is not installed" for name in ("ipywidgets", "jupyterlab_widgets", "torch")
+              if found.get(name) == "missing"]
+    widgets, lab_widgets = found.get("ipywidgets", "missing"), found.get("jupyterlab_widgets", "missing")
+    if "missing" not in (widgets, lab_widgets) and widgets.split(".")[0] == "8" and lab_widgets.split(".")[0] != "3":
+        issues.append(f"ipywidgets {widgets} needs jupyterlab_widgets 3.x, found {lab_widgets}")
+    return issues
+
+
+def doctor() -> bool:
+    """Print versions, the Python in use and advice; return True when nothing looks wrong. Notebook 01."""
+    found = versions()
+    print(f"python      {sys.version.split()[0]}  ({sys.executable})")
+    for name, version in found.items():
+        print(f"{name:22s} {version}")
+    try:
+        import torch
+
+        print(f"torch device: {'cuda (' + torch.cuda.get_device_name() + ')' if torch.cuda.is_available() else 'cpu'}"
+              f", {torch.get_num_threads()} threads")
+    except ImportError:
+        pass
+    issues = problems(found)
+    for issue in issues:
+        print(f"PROBLEM: {issue}")
+    print("\n" + ADVICE)
+    return not issues
