@@ -1,0 +1,161 @@
+"""The self-checks: right answers are "Correct!", wrong ones say what is wrong, unfinished ones give a hint."""
+
+import math
+import runpy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from agn_lite import exercises
+from agn_lite.grasp import wrap_angle
+from agn_lite.maps import polygon_mask
+from agn_lite.metrics import is_correct
+
+SOLUTIONS = Path(__file__).resolve().parents[1] / "notebooks" / "solutions"
+
+
+def verdict(capsys, checker, answer):
+    ok = checker(answer)
+    out = capsys.readouterr().out
+    return ok, out
+
+
+def unfinished(*args):
+    raise NotImplementedError
+
+
+ALL_CHECKERS = [exercises.check_angle_from_corners, exercises.check_pixel_to_camera,
+                exercises.check_angle_decoding, exercises.check_width_encoding, exercises.check_gate_parameters,
+                exercises.check_attention_gate, exercises.check_alpha_inside_outside, exercises.check_iou,
+                exercises.check_is_correct]
+
+
+@pytest.mark.parametrize("checker", ALL_CHECKERS, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("answer", [None, unfinished], ids=["None", "NotImplementedError"])
+def test_unfinished_answers_give_a_hint_not_an_error(capsys, checker, answer):
+    if checker in (exercises.check_gate_parameters, exercises.check_iou) and answer is unfinished:
+        answer = None  # these take a number
+    ok, out = verdict(capsys, checker, answer)
+    assert not ok and isinstance(ok, exercises.Verdict)
+    assert "Not done yet" in out and "Hint:" in out
+    assert "Correct!" not in out
+
+
+def test_a_crashing_answer_is_reported(capsys):
+    ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda corners: corners.nonexistent)
+    assert not ok and "raised AttributeError" in out
+
+
+@pytest.mark.parametrize("name", ["01_grasp_representation", "02_grasp_maps", "03_fcn_vs_attention",
+                                  "04_attention_maps", "05_evaluation"])
+def test_the_solutions_are_correct(capsys, name):
+    runpy.run_path(str(SOLUTIONS / f"{name}.py"), run_name="__main__")
+    out = capsys.readouterr().out
+    lines = [line for line in out.splitlines() if line.strip()]
+    assert lines and all(line.startswith("Correct!") for line in lines), out
+
+
+def test_angle_from_corners_explains_mistakes(capsys):
+    def angle(corners, sign=-1, start=0, deg=False, wrap=True):
+        (x0, y0), (x1, y1) = corners[start], corners[start + 1]
+        a = math.atan2(sign * (y1 - y0), x1 - x0)
+        a = float(wrap_angle(a)) if wrap else a
+        return math.degrees(a) if deg else a
+
+    assert verdict(capsys, exercises.check_angle_from_corners, angle) == (
+        True, "Correct! the angle of p0 -> p1, counter-clockwise on screen.\n")
+    ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda c: angle(c, sign=1))
+    assert not ok and "sign is flipped" in out
+    ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda c: angle(c, start=1))
+    assert not ok and "p1 -> p2" in out
+    ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda c: angle(c, deg=True))
+    assert not ok and "degrees" in out
+    ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda c: angle(c, wrap=False))
+    assert not ok and "wrap" in out
+
+
+def test_pixel_to_camera_explains_mistakes(capsys):
+    def back(u, v, z, K, times_depth=True, centre=True):
+        fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+        cx, cy = (cx, cy) if centre else (0, 0)
+        s = z if times_depth else 1
+        return [(u - cx) * s / fx, (v - cy) * s / fy, z]
+
+    assert verdict(capsys, exercises.check_pixel_to_camera, back)[0]
+    ok, out = verdict(capsys, exercises.check_pixel_to_camera, lambda *a: back(*a, times_depth=False))
+    assert not ok and "multiplied by the depth" in out
+    ok, out = verdict(capsys, exercises.check_pixel_to_camera, lambda *a: back(*a, centre=False))
+    assert not ok and "principal point" in out
+
+
+def test_angle_decoding_and_width(capsys):
+    assert verdict(capsys, exercises.check_angle_decoding, lambda c, s: 0.5 * np.arctan2(s, c))[0]
+    ok, out = verdict(capsys, exercises.check_angle_decoding, lambda c, s: np.arctan2(s, c))
+    assert not ok and "2 theta" in out
+    ok, out = verdict(capsys, exercises.check_angle_decoding, lambda c, s: 0.5 * np.arctan(s / c))
+    assert not ok and "arctan2" in out
+    assert verdict(capsys, exercises.check_width_encoding, lambda w: np.clip(w / 150, 0, 1))[0]
+    ok, out = verdict(capsys, exercises.check_width_encoding, lambda w: w / 150)
+    assert not ok and "clip" in out
+
+
+def test_gate_parameters(capsys):
+    assert verdict(capsys, exercises.check_gate_parameters, 105)[0]
+    for wrong, words in ((109, "bias"), (73, "gate1"), (100, "forgot the biases"), (3, "not it")):
+        ok, out = verdict(capsys, exercises.check_gate_parameters, wrong)
+        assert not ok and words in out
+
+
+def test_attention_gate(capsys):
+    good = lambda f, g, gate: torch.sigmoid(gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))  # noqa: E731
+    assert verdict(capsys, exercises.check_attention_gate, good)[0]
+    ok, out = verdict(capsys, exercises.check_attention_gate,
+                      lambda f, g, gate: gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))
+    assert not ok and "sigmoid" in out
+    ok, out = verdict(capsys, exercises.check_attention_gate, lambda f, g, gate: gate(f, g)[0])
+    assert not ok and "f * alpha" in out
+
+
+def test_alpha_inside_outside(capsys):
+    def means(alpha, rectangles, first_only=False):
+        mask = np.zeros(alpha.shape, bool)
+        for r in rectangles[:1] if first_only else rectangles:
+            mask |= polygon_mask(r.corners, alpha.shape)
+        return alpha[mask].mean(), alpha[~mask].mean()
+
+    assert verdict(capsys, exercises.check_alpha_inside_outside, means)[0]
+    ok, out = verdict(capsys, exercises.check_alpha_inside_outside, lambda a, r: means(a, r)[::-1])
+    assert not ok and "swapped" in out
+    ok, out = verdict(capsys, exercises.check_alpha_inside_outside, lambda a, r: means(a, r, first_only=True))
+    assert not ok and "ANY" in out
+
+
+def test_iou(capsys):
+    a, b = exercises.IOU_EXERCISE
+    from agn_lite.metrics import iou
+
+    assert iou(a, b) == pytest.approx(0.5)  # the exercise's answer is right
+    assert verdict(capsys, exercises.check_iou, 0.5)[0]
+    for wrong, words in ((2 / 3, "one box's area"), (1 / 3, "twice"), (50, "fraction"), (0.1, "not it")):
+        ok, out = verdict(capsys, exercises.check_iou, wrong)
+        assert not ok and words in out
+
+
+def test_is_correct_checker_agrees_with_the_metric(capsys):
+    for _, (pred, truths, jaccard, tol), expected in exercises._metric_cases():
+        assert is_correct(pred, truths, jaccard, tol) == expected
+    assert verdict(capsys, exercises.check_is_correct, lambda p, t, j, a: is_correct(p, t, j, a))[0]
+    ok, out = verdict(capsys, exercises.check_is_correct,
+                      lambda p, t, j, a: is_correct(p, t, j - 1e-9, a) or False)
+    assert not ok and "exactly 0.25" in out
+    # testing the two conditions on different ground truths is the classic mistake
+    from agn_lite.metrics import angle_difference, iou
+
+    def separate(pred, truths, jaccard, tol):
+        return (any(iou(pred, g) > jaccard for g in truths)
+                and any(math.degrees(angle_difference(pred.angle, g.angle)) <= tol for g in truths))
+
+    ok, out = verdict(capsys, exercises.check_is_correct, separate)
+    assert not ok and "no single ground truth" in out

@@ -1,0 +1,212 @@
+"""The notebooks' interactive views, driven headless: set a control's value, check what the view recomputed."""
+
+import math
+from types import SimpleNamespace
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+from agn_lite import interactive  # noqa: E402
+from agn_lite.cornell import find_cornell_samples  # noqa: E402
+from agn_lite.data import GraspDataset  # noqa: E402
+from agn_lite.grasp import Grasp  # noqa: E402
+from agn_lite.models import AGN, FCN  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def no_leaked_figures():
+    plt.close("all")
+    yield
+    assert plt.get_fignums() == [], "a view left a figure open (it would show twice in a notebook)"
+
+
+def percentage(text):
+    return float(text.split("accuracy ")[1].split("%")[0])
+
+
+# --- notebook 01 --------------------------------------------------------------------------
+
+
+def test_grasp_explorer_moves_and_wraps():
+    image = np.full((480, 640, 3), 200, np.uint8)
+    view = interactive.grasp_explorer(image, Grasp(300, 200, math.radians(20), 60, 30, quality=0.8))
+    assert view.grasp.x == 300 and view.grasp.width == 60
+    assert "0.80" in view.vector_text.value and "20.0 deg" in view.vector_text.value
+    first_figure, first_text = view.figure, view.vector_text.value
+    view.x.value = 350
+    assert view.rectangle.center == pytest.approx([350, 200])
+    assert view.figure is not first_figure and view.vector_text.value != first_text
+    view.angle.value = 150  # beyond 90 deg: the same grasp as -30 deg
+    assert math.degrees(view.grasp.angle) == pytest.approx(-30)
+    assert "-30.0 deg" in view.vector_text.value and "same grasp" in view.vector_text.value
+    view.width.value = 100
+    assert view.rectangle.width == pytest.approx(100)
+    assert np.linalg.norm(view.rectangle.corners[1] - view.rectangle.corners[0]) == pytest.approx(100)
+    assert all(c.continuous_update is False for c in (view.x, view.y, view.angle, view.width, view.length))
+
+
+# --- notebook 02 --------------------------------------------------------------------------
+
+
+def test_maps_explorer_shrink_rotation_zoom():
+    image = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    rects = [Grasp(320, 240, 0.0, 60, 30).to_rectangle(), Grasp(360, 250, 0.5, 40, 20).to_rectangle()]
+    view = interactive.maps_explorer(image, rects)
+    q_third = int((view.maps[0] > 0).sum())
+    view.shrink.value = 1.0
+    q_all = int((view.maps[0] > 0).sum())
+    assert q_all > 2.5 * q_third  # the whole rectangle is about 3x the centre third
+    view.shrink.value = 1 / 3
+    angles_before = sorted(r.angle for r in view.rectangles)
+    view.rotation.value = 30
+    angles_after = sorted(r.angle for r in view.rectangles)
+    assert np.allclose(np.array(angles_after) - angles_before, math.radians(30))
+    inside = view.maps[0] > 0
+    assert np.degrees(view.maps[1][inside]).max() == pytest.approx(30 + math.degrees(0.5), abs=1e-3)
+    view.zoom.value = 1.5
+    assert sorted(r.width for r in view.rectangles) == pytest.approx([60, 90])
+    assert "zoomed x1.5" in view.stats_text.value
+    assert view.crop.shape == (224, 224, 3)
+
+
+# --- notebook 04 --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def painted(tmp_path_factory):
+    from .samples import write_sample
+
+    folder = tmp_path_factory.mktemp("painted")
+    rng = np.random.default_rng(1)
+    for i in range(6):
+        x, y = rng.uniform(280, 360), rng.uniform(200, 280)
+        write_sample(folder, f"{100 + i:04d}", [Grasp(x, y, rng.uniform(-1.4, 1.4), 50, 25)])
+    return GraspDataset(find_cornell_samples(folder))
+
+
+def test_attention_explorer_gates_and_controls(painted):
+    torch.manual_seed(0)
+    model = AGN()
+    data = interactive.collect({"AGN": model}, painted, indices=[0, 1, 2])
+    assert len(data.images) == 3 and data.images[0].shape == (224, 224, 3)
+    view = interactive.attention_explorer(model, data)
+    assert set(view.alphas) == {1, 2}
+    assert view.alphas[1].shape == (112, 112) and view.alphas[2].shape == (56, 56)
+    assert not np.allclose(view.alphas[1], 1.0)
+    assert view.alpha is view.alphas[1]
+    reference = view.maps[0].copy()
+
+    view.gate1_off.value = True
+    assert np.all(view.alphas[1] == 1.0)  # switched off: alpha := 1
+    assert not np.allclose(view.alphas[2], 1.0)
+    assert "switched off" in view.info.value
+    assert np.allclose(view.reference_maps[0], reference)
+    assert model.gate1.enabled and model.gate2.enabled  # the view leaves the model as it found it
+
+    view.gate.value = 2
+    assert view.alpha is view.alphas[2]
+    view.gate2_off.value = True
+    assert np.all(view.alphas[2] == 1.0) and np.all(view.alpha == 1.0)
+    view.gate1_off.value = view.gate2_off.value = False
+    assert np.allclose(view.maps[0], reference)
+
+    before = view.alphas[2].copy()
+    view.image.value = 1
+    assert not np.allclose(view.alphas[2], before)
+    figure = view.figure
+    view.opacity.value = 0.2
+    assert view.figure is not figure
+    assert view.opacity.continuous_update is False
+
+
+def test_attention_explorer_refuses_a_model_without_gates(painted):
+    data = interactive.collect({"FCN": FCN()}, painted, indices=[0])
+    with pytest.raises(ValueError, match="no attention gates"):
+        interactive.attention_explorer(FCN(), data)
+
+
+# --- notebook 05 --------------------------------------------------------------------------
+
+
+def metric_data():
+    """Eight images, one label each; predictions shifted sideways (IoU 1 down to ~0) and some turned."""
+    truths, preds, preds_b = [], [], []
+    for k in range(8):
+        gt = Grasp(100, 100, 0.0, 60, 30).to_rectangle()
+        truths.append([gt])
+        turn = math.radians(40) if k % 3 == 2 else 0.0
+        preds.append([Grasp(100 + 7 * k, 100, turn, 60, 30, quality=0.9)])
+        preds_b.append([Grasp(100 + 4 * k, 100, 0.0, 60, 30, quality=0.9)])
+    images = [np.full((224, 224, 3), 220, np.uint8)] * 8
+    return SimpleNamespace(images=images, truths=truths, grasps={"AGN": preds, "FCN": preds_b},
+                           ids=[str(k) for k in range(8)])
+
+
+def test_metric_explorer_jaccard_threshold():
+    view = interactive.metric_explorer(metric_data())
+    assert view.jaccard.description == "Jaccard threshold"
+    assert view.jaccard.continuous_update is False and view.angle.continuous_update is False
+    text = view.accuracy_text.value
+    assert "accuracy" in text and "%" in text
+    last = view.accuracy["AGN"]
+    assert percentage(text) == pytest.approx(100 * last, abs=0.05)
+    values = []
+    for j in (0.05, 0.25, 0.45, 0.65, 0.85, 0.95):
+        before = view.accuracy_text.value
+        view.jaccard.value = j
+        values.append(view.accuracy["AGN"])
+        assert percentage(view.accuracy_text.value) == pytest.approx(100 * view.accuracy["AGN"], abs=0.05)
+        assert f"IoU &gt; {j:.2f}" in view.accuracy_text.value and view.accuracy_text.value != before
+    assert values == sorted(values, reverse=True)  # a higher threshold never raises accuracy
+    assert values[0] > values[-1]
+
+
+def test_metric_explorer_angle_tolerance_and_reasons():
+    view = interactive.metric_explorer(metric_data())
+    view.jaccard.value = 0.25
+    at_30 = view.accuracy["AGN"]
+    # image 2 overlaps well (IoU ~0.62) but is turned 40 deg: it fails at 30 deg for the angle ...
+    passed, best, reason = view.results["AGN"][2]
+    assert not passed and "angle" in reason
+    view.angle.value = 45
+    assert view.results["AGN"][2][0]  # ... and passes at 45 deg
+    assert view.accuracy["AGN"] > at_30
+    view.angle.value = 5
+    assert view.accuracy["AGN"] <= at_30
+    # both models are reported, and the dropdown picks whose images are drawn
+    assert "FCN" in view.accuracy_text.value
+    figure = view.figure
+    view.model.value = "FCN"
+    assert view.figure is not figure and "FCN" in view.figure.axes[0].get_title()
+
+
+def test_explain_no_prediction():
+    gt = [Grasp(10, 10, 0, 20, 10).to_rectangle()]
+    assert interactive.explain([], gt) == (False, 0.0, "no grasp found")
+    assert interactive.explain([Grasp(10, 10, 0, 20, 10)], gt)[0]
+
+
+def test_held_out_dataset_and_helpers(tmp_path):
+    from .samples import write_sample
+
+    for i in range(20):
+        write_sample(tmp_path, f"{100 + i:04d}", [Grasp(320, 240, 0.1 * i, 50, 25)])
+    config = {"seed": 0, "split": "image", "test_fraction": 0.1, "val_fraction": 0.1, "max_images": None}
+    for crop in ("gt_centre", "image_centre"):
+        ds = interactive.held_out_dataset(config, crop=crop, data=tmp_path)
+        assert len(ds) == 2 and ds.crop == crop and ds.augmentation is None
+    crop, rects, matrix = interactive.augmented_crop(np.zeros((480, 640, 3), np.uint8),
+                                                      [Grasp(320, 240, 0.0, 50, 25)], rotation_deg=90)
+    assert crop.shape == (224, 224, 3) and math.degrees(rects[0].angle) == pytest.approx(-90)
+    assert rects[0].center == pytest.approx([111.5, 111.5])
+    table = interactive.format_table(["model", "acc"], [["AGN", 87.54], ["GG-CNN", None]])
+    assert "87.5" in table.data and "&ndash;" in table.data
+    ax = interactive.plot_jaccard_sweep({"AGN": {"0.25": 0.9, "0.30": 0.8}}, {"AGN": (97.8, None, 90.0)})
+    assert len(ax.lines) == 2
+    plt.close(ax.figure)
