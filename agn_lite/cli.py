@@ -35,7 +35,8 @@ def _train(args):
 
     config = TrainConfig(data=_data_dir(args.data), model=args.model, input=args.input, epochs=args.epochs,
                          batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size, lr=args.lr,
-                         seed=args.seed, split=args.split, val_fraction=args.val_fraction, crop=args.crop)
+                         seed=args.seed, split=args.split, val_fraction=args.val_fraction, crop=args.crop,
+                         positive_weight=args.positive_weight, schedule=args.schedule)
     history = train(config, args.out, device=args.device, resume=args.resume)
     if history.get("best_epoch"):
         best = history["epochs"][history["best_epoch"] - 1]
@@ -145,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", help="Cornell-format folder (default: the synthetic set, generated if missing)")
     p.add_argument("--model", choices=["agn", "fcn", "ggcnn"], default="agn")
     p.add_argument("--epochs", type=int, default=30)
-    p.add_argument("--batches-per-epoch", type=int, default=25, help="an epoch = this many augmented batches")
+    p.add_argument("--batches-per-epoch", type=int, default=50, help="an epoch = this many augmented batches")
     p.add_argument("--out", required=True, help="run folder for best.pt, last.pt and history.json")
     p.add_argument("--input", choices=["rgb", "depth", "rgbd"], default="rgb")
     p.add_argument("--split", choices=["image", "object"], default="image")
@@ -155,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--positive-weight", type=float, default=10.0,
+                   help="weight of the pixels inside a grasp in the loss (1 = plain MSE)")
+    p.add_argument("--schedule", choices=["cosine", "constant"], default="cosine", help="learning-rate schedule")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.set_defaults(run=_train)
 

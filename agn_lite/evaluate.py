@@ -11,9 +11,15 @@ from .inference import grasps_from_output, predict_maps
 from .metrics import JACCARDS, best_iou, point_correct
 
 
-def grasp_loss(output: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
-    """The training loss: the sum over the 4 maps of their mean squared error (as GG-CNN)."""
-    return ((output - targets) ** 2).mean(dim=(0, 2, 3)).sum()
+def grasp_loss(output: torch.Tensor, targets: torch.Tensor, positive_weight: float = 1.0) -> torch.Tensor:
+    """The training loss: the sum over the 4 maps of their mean squared error (GG-CNN's loss).
+
+    ``positive_weight`` > 1 counts the pixels inside a ground-truth grasp (target
+    quality > 0) that many times: they are ~3% of a crop, and with plain MSE a small
+    network on a short CPU budget learns "no grasp anywhere" first. 1 is plain MSE.
+    """
+    weight = 1.0 + (positive_weight - 1.0) * (targets[:, :1] > 0)
+    return (weight * (output - targets) ** 2).mean(dim=(0, 2, 3)).sum()
 
 
 def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCARDS, angle_tol_deg: float = 30.0,

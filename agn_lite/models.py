@@ -4,7 +4,7 @@ Notebook 03 (``03_fcn_vs_attention.ipynb``) introduces these classes. All three 
 N×C×H×W image batch and return N×4×H×W per-pixel grasp maps, channels in the order
 (quality, cos 2θ, sin 2θ, width/150). Outputs are linear (no sigmoid), as in GG-CNN.
 
-AGN (default RGB input: 7,406 learnable parameters; the paper says ~7.1k)::
+AGN (default RGB input: 7,470 learnable parameters; the paper says ~7.1k)::
 
     x  C×H×W
     enc1  conv 3×3 stride 2, C→8     H/2 ------------------------- f1 -------.
@@ -17,11 +17,11 @@ AGN (default RGB input: 7,406 learnable parameters; the paper says ~7.1k)::
     dec1  conv 3×3 on cat(g1, f1·α1), 16→8   H/2
     head  conv 1×1 8→4, then up ×2 (bilinear)  -->  maps 4×H×W
 
-ReLU follows every conv except the head. Each gate (:class:`AttentionGate`) takes the
+BatchNorm and ReLU follow every 3×3 conv. Each gate (:class:`AttentionGate`) takes the
 skip feature f (fine, from the encoder) and the gating signal g (the decoder feature one
 level coarser, upsampled to f's grid) and scales every skip pixel by α in (0, 1); the
 alphas come back coarse to fine, [α2, α1]. :class:`FCN` is the same network with the
-two gates removed (the skip goes straight into the concatenation): 7,228 parameters for
+two gates removed (the skip goes straight into the concatenation): 7,292 parameters for
 RGB, i.e. AGN minus the gates' 105 + 73. :class:`GGCNN` re-implements Morrison et al.'s
 GG-CNN (62,420 parameters for depth input) as the baseline.
 """
@@ -93,8 +93,9 @@ class AttentionGate(nn.Module):
 
 
 def _conv(cin, cout, stride=1, dilation=1):
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, padding=dilation, dilation=dilation),
-                         nn.ReLU(inplace=True))
+    # BatchNorm: measured on the synthetic set, the net learns angles within the CPU budget only with it.
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, padding=dilation, dilation=dilation, bias=False),
+                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
 
 class AGN(nn.Module):
@@ -103,10 +104,10 @@ class AGN(nn.Module):
     See the module docstring for the layer diagram. Input sides must be divisible by
     ``stride`` (8). ``model(x)`` returns N×4×H×W maps; ``model(x, return_attention=True)``
     returns ``(maps, alphas)`` with alphas ``[α2 (H/4×W/4), α1 (H/2×W/2)]``, coarse to
-    fine. Parameters: 7,406 (rgb), 7,262 (depth), 7,478 (rgbd); with
-    ``attention=False`` (= :class:`FCN`) 178 fewer: 7,228 / 7,084 / 7,300.
-    No BatchNorm: the net is shallow enough to train without it, and train and eval
-    mode then compute the same function (nothing to go wrong with batch 8 or batch 1).
+    fine. Parameters: 7,470 (rgb), 7,326 (depth), 7,542 (rgbd); with
+    ``attention=False`` (= :class:`FCN`) 178 fewer: 7,292 / 7,148 / 7,364.
+    Each 3×3 conv is followed by BatchNorm (its running statistics are used in eval
+    mode, so batch 1 at inference is fine) and ReLU.
     """
 
     stride = 8

@@ -1,11 +1,15 @@
 """Training: ``python -m agn_lite train`` (notebook 03 calls :func:`train` directly).
 
 Defaults follow the paper: Adam, learning rate 0.001, batch 8, 30 epochs, a 90/10
-train/test split. Two choices the paper leaves open are made explicit here:
+train/test split. Choices the paper leaves open are made explicit here:
 
 * **What an epoch is.** With 54 training images, one pass is 7 batches: far too
-  little to learn from. An epoch here is ``batches_per_epoch`` (default 25) batches
+  little to learn from. An epoch here is ``batches_per_epoch`` (default 50) batches
   of freshly augmented crops drawn with replacement, as GG-CNN does (it uses 1000).
+* **Loss and schedule.** MSE on the 4 maps with the pixels inside a grasp counted
+  ``positive_weight`` (10) times, and a cosine decay of the learning rate. Measured on
+  the synthetic set: with plain MSE and a constant rate the 7k-parameter net predicts
+  quality below the detection threshold everywhere for the whole CPU budget.
 * **Where the model is selected.** The test split (``test_fraction``) is set aside
   first and never looked at. From the rest, ``val_fraction`` becomes a validation
   split; ``best.pt`` is the epoch with the best validation accuracy. (The reference
@@ -24,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,7 +54,7 @@ class TrainConfig:
     model: str = "agn"
     input: str = "rgb"
     epochs: int = 30
-    batches_per_epoch: int = 25
+    batches_per_epoch: int = 50
     batch_size: int = 8
     lr: float = 1e-3
     seed: int = 0
@@ -58,6 +63,8 @@ class TrainConfig:
     val_fraction: float = 0.1
     output_size: int = 224
     crop: str = "gt_centre"
+    positive_weight: float = 10.0  # see evaluate.grasp_loss; 1 = plain MSE
+    schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, or "constant"
     max_images: int | None = None  # use only the first N samples (quick runs)
     normalisation: str = "rgb/255 minus image mean; depth minus mean, clipped to [-1, 1]"
     extra: dict = field(default_factory=dict)
@@ -88,6 +95,16 @@ def _weights_digest(model: torch.nn.Module) -> str:
     for value in model.state_dict().values():
         digest.update(value.detach().cpu().numpy().tobytes())
     return digest.hexdigest()[:16]
+
+
+def _average_buffers(model: torch.nn.Module, world: int) -> None:
+    """Average BatchNorm running statistics over the processes (DDP syncs gradients, not these)."""
+    for buffer in model.buffers():
+        if buffer.is_floating_point():
+            dist.all_reduce(buffer)
+            buffer /= world
+        else:
+            dist.broadcast(buffer, 0)
 
 
 def _setup_distributed(device: str):
@@ -146,13 +163,17 @@ def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = Fal
         net.train()
         losses = []
         bar = tqdm(loader, desc=f"epoch {epoch + 1}/{config.epochs}", leave=False, disable=not (progress and main))
-        for inputs, targets, _ in bar:
-            loss = grasp_loss(net(inputs.to(device)), targets.to(device))
+        for step, (inputs, targets, _) in enumerate(bar, start=epoch * config.batches_per_epoch):
+            for group in optimiser.param_groups:  # set from the step number, so a resumed run matches
+                group["lr"] = config.lr * _lr_factor(config, step / (config.epochs * config.batches_per_epoch))
+            loss = grasp_loss(net(inputs.to(device)), targets.to(device), config.positive_weight)
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
             losses.append(loss.item())
             bar.set_postfix(loss=f"{np.mean(losses):.4f}")
+        if world > 1:
+            _average_buffers(model, world)
         if not main:
             continue
         result = evaluate_model(model, val_set)
@@ -180,12 +201,20 @@ def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = Fal
     return history
 
 
+def _lr_factor(config: TrainConfig, progress: float) -> float:
+    """Learning-rate multiplier at ``progress`` in [0, 1]: constant, or a cosine decay to 0."""
+    if config.schedule == "cosine":
+        return 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
+    return 1.0
+
+
 def _better(a: dict, b: dict) -> bool:
     """Validation accuracy first; the lower validation loss breaks ties (small splits tie often)."""
     return (a["val_accuracy"], -a["val_loss"]) > (b["val_accuracy"], -b["val_loss"])
 
 
-_RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr", "seed", "split",
+_RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr", "seed", "split", "positive_weight",
+                "schedule",
                 "test_fraction", "val_fraction", "output_size", "crop", "max_images")
 
 
@@ -194,7 +223,9 @@ def _resume(path: Path, config: dict, model, optimiser, device):
         raise InputError(f"--resume: no '{path}' to resume from (start without --resume)")
     payload = read_checkpoint(path, map_location=device)
     old = payload["config"]
-    changed = [k for k in _RESUME_KEYS if old.get(k) != config.get(k)]
+    # A constant learning rate lets a finished run be extended; a cosine schedule depends on the total.
+    keys = _RESUME_KEYS + (("epochs",) if config.get("schedule") == "cosine" else ())
+    changed = [k for k in keys if old.get(k) != config.get(k)]
     if changed:
         raise InputError(f"--resume: '{path}' was trained with different settings ("
                          + ", ".join(f"{k}: {old.get(k)!r} -> {config.get(k)!r}" for k in changed) + ")")

@@ -145,8 +145,6 @@ def test_eval_deterministic(name):
     x = torch.randn(1, 3, 96, 128)
     with torch.inference_mode():
         assert torch.equal(model(x), model(x))
-    with torch.no_grad():
-        model.train()
-        train_out = model(x)
-        model.eval()
-        assert torch.equal(train_out, model(x))  # no BatchNorm/dropout: same function
+    with torch.inference_mode():  # eval mode uses running statistics: an image's maps don't depend on its batch
+        batch = torch.cat([x, torch.randn(3, 3, 96, 128)])
+        torch.testing.assert_close(model(batch)[:1], model(x), rtol=1e-4, atol=1e-5)

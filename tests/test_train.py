@@ -10,6 +10,8 @@ import torch
 from agn_lite.checkpoint import load_model, read_checkpoint, save_checkpoint
 from agn_lite.errors import InputError
 from agn_lite.models import build_model
+import agn_lite.train as train_module
+from agn_lite.evaluate import evaluate_model
 from agn_lite.train import TrainConfig, epoch_indices, make_splits, train
 
 TINY = dict(epochs=2, batches_per_epoch=2, batch_size=2, test_fraction=0.2, val_fraction=0.2)
@@ -51,13 +53,34 @@ def test_same_seed_same_weights(tiny_dataset, tmp_path):
     assert not all(torch.equal(a[k], c[k]) for k in a)
 
 
-def test_resume_continues_exactly(tiny_dataset, tmp_path):
-    train(tiny_config(tiny_dataset), tmp_path / "straight", progress=False)
-    train(tiny_config(tiny_dataset, epochs=1), tmp_path / "resumed", progress=False)
-    history = train(tiny_config(tiny_dataset), tmp_path / "resumed", resume=True, progress=False)
-    assert [e["epoch"] for e in history["epochs"]] == [1, 2]
+def test_an_interrupted_run_resumes_exactly(tiny_dataset, tmp_path, monkeypatch):
+    config = tiny_config(tiny_dataset, epochs=3)
+    train(config, tmp_path / "straight", progress=False)
+    calls = []
+
+    def interrupt_in_epoch_2(model, dataset):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # Ctrl-C during the second epoch's validation
+        return evaluate_model(model, dataset)
+
+    monkeypatch.setattr(train_module, "evaluate_model", interrupt_in_epoch_2)
+    with pytest.raises(KeyboardInterrupt):
+        train(config, tmp_path / "resumed", progress=False)
+    monkeypatch.undo()
+    assert read_checkpoint(tmp_path / "resumed" / "last.pt")["epoch"] == 1
+    history = train(config, tmp_path / "resumed", resume=True, progress=False)
+    assert [e["epoch"] for e in history["epochs"]] == [1, 2, 3]
     a, b = weights(tmp_path / "straight" / "last.pt"), weights(tmp_path / "resumed" / "last.pt")
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_constant_rate_run_can_be_extended(tiny_dataset, tmp_path):
+    train(tiny_config(tiny_dataset, epochs=1, schedule="constant"), tmp_path / "run", progress=False)
+    history = train(tiny_config(tiny_dataset, schedule="constant"), tmp_path / "run", resume=True, progress=False)
+    assert [e["epoch"] for e in history["epochs"]] == [1, 2]
+    with pytest.raises(InputError, match="epochs: 2 -> 3"):  # a cosine schedule depends on the total
+        train(tiny_config(tiny_dataset, epochs=3), tmp_path / "run", resume=True, progress=False)
 
 
 def test_resume_refuses_changed_settings(tiny_dataset, tmp_path):
