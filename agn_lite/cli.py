@@ -138,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("synth", help="generate the synthetic Cornell-format dataset")
     p.add_argument("--out", required=True)
-    p.add_argument("--n", type=int, default=200)
+    p.add_argument("--n", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(run=_synth)
 
