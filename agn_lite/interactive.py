@@ -218,9 +218,9 @@ class View:
         display(self.widget)
 
 
-def _slider(kind, description, value, lo, hi, step, width="420px", **kwargs):
+def _slider(kind, description, value, lo, hi, step, width="440px", **kwargs):
     return kind(value=value, min=lo, max=hi, step=step, description=description, continuous_update=False,
-                style={"description_width": "130px"}, layout=widgets.Layout(width=width), **kwargs)
+                style={"description_width": "150px"}, layout=widgets.Layout(width=width), **kwargs)
 
 
 # --- notebook 01: a grasp and its rectangle ---------------------------------------------
@@ -353,8 +353,8 @@ class MapsExplorer(View):
         self.image, self.source, self.size = image, list(rectangles), size
         self.centre = centre
         self.shrink = widgets.SelectionSlider(options=self.SHRINKS, value=1 / 3, description="shrink factor",
-                                              continuous_update=False, style={"description_width": "130px"},
-                                              layout=widgets.Layout(width="420px"))
+                                              continuous_update=False, style={"description_width": "150px"},
+                                              layout=widgets.Layout(width="440px"))
         self.rotation = _slider(widgets.IntSlider, "rotation (deg)", 0, -180, 180, 15)
         self.zoom = _slider(widgets.FloatSlider, "zoom", 1.0, 0.6, 1.6, 0.1, readout_format=".1f")
         self.stats_text = widgets.HTML()
@@ -509,9 +509,9 @@ class AttentionExplorer(View):
         self.model, self.data, self.name = model, data, name
         options = [(f"image {k} (id {i})", k) for k, i in enumerate(data.ids)]
         self.image = widgets.Dropdown(options=options, value=0, description="image",
-                                      style={"description_width": "130px"})
+                                      style={"description_width": "150px"}, layout=widgets.Layout(width="340px"))
         self.gate = widgets.Dropdown(options=[(v, k) for k, v in GATES.items()], value=1, description="gate shown",
-                                     style={"description_width": "130px"})
+                                     style={"description_width": "150px"})
         self.opacity = _slider(widgets.FloatSlider, "overlay opacity", 0.6, 0.0, 1.0, 0.1, readout_format=".1f")
         self.gate1_off = widgets.Checkbox(value=False, description="switch gate 1 off (alpha1 := 1)",
                                           indent=False)
@@ -651,7 +651,7 @@ class MetricExplorer(View):
                                readout_format=".2f")
         self.angle = _slider(widgets.IntSlider, "angle tolerance (deg)", 30, 5, 90, 5)
         self.model = widgets.Dropdown(options=names, value=names[0], description="images of",
-                                      style={"description_width": "130px"})
+                                      style={"description_width": "150px"})
         self.accuracy_text = widgets.HTML()
         self.widget = widgets.VBox([self.jaccard, self.angle, self.model, self.accuracy_text, self.output])
         self._watch(self.jaccard, self.angle, self.model)
