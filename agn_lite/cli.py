@@ -35,7 +35,8 @@ def _train(args):
 
     config = TrainConfig(data=_data_dir(args.data), model=args.model, input=args.input, epochs=args.epochs,
                          batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size, lr=args.lr,
-                         seed=args.seed, split=args.split, val_fraction=args.val_fraction, crop=args.crop,
+                         seed=args.seed, split=args.split, test_fraction=args.test_fraction,
+                         val_fraction=args.val_fraction, crop=args.crop,
                          positive_weight=args.positive_weight, schedule=args.schedule)
     history = train(config, args.out, device=args.device, resume=args.resume)
     if history.get("best_epoch"):
@@ -150,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="run folder for best.pt, last.pt and history.json")
     p.add_argument("--input", choices=["rgb", "depth", "rgbd"], default="rgb")
     p.add_argument("--split", choices=["image", "object"], default="image")
-    p.add_argument("--val-fraction", type=float, default=0.1)
+    p.add_argument("--test-fraction", type=float, default=0.1, help="held out for 'evaluate', never trained on")
+    p.add_argument("--val-fraction", type=float, default=0.1, help="of the rest, for choosing best.pt")
     p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
