@@ -99,7 +99,7 @@ def _run_cases(answer, hint, cases, describe):
 # --- notebook 01 ------------------------------------------------------------------------
 
 _ANGLE_HINT = ("the angle of the edge p0 -> p1 (the opening) is atan2(-dy, dx): the minus because image y "
-               "points down; wrap it into [-pi/2, pi/2) with agn.grasp.wrap_angle.")
+               "points down; wrap it into [-pi/2, pi/2) with agn_lite.grasp.wrap_angle.")
 
 
 def check_angle_from_corners(answer) -> Verdict:
@@ -118,7 +118,7 @@ def check_angle_from_corners(answer) -> Verdict:
         if abs(math.degrees(float(wrap_angle(value - expected)))) < 0.5:
             if not -90 <= deg < 90:
                 return (f"{deg:.1f} deg is the right grasp, but angles are kept in [-90, 90) deg "
-                        f"(theta and theta + pi are one grasp): wrap it with agn.grasp.wrap_angle.")
+                        f"(theta and theta + pi are one grasp): wrap it with agn_lite.grasp.wrap_angle.")
             return None
         if abs(float(wrap_angle(math.radians(value) - expected))) < 1e-3:
             return "you returned degrees; the kit works in radians (use math.atan2, not math.degrees)."
@@ -196,7 +196,7 @@ def check_angle_decoding(answer) -> Verdict:
         True, "atan2 sees both sin and cos, so every angle in [-90, 90) deg comes back.")
 
 
-_WIDTH_HINT = "divide the opening in pixels by agn.maps.WIDTH_SCALE (150 px) and clip to [0, 1] (np.clip)."
+_WIDTH_HINT = "divide the opening in pixels by agn_lite.maps.WIDTH_SCALE (150 px) and clip to [0, 1] (np.clip)."
 
 
 def check_width_encoding(answer) -> Verdict:
@@ -284,7 +284,7 @@ def check_attention_gate(answer) -> Verdict:
 
 # --- notebook 04 ------------------------------------------------------------------------
 
-_INSIDE_HINT = ("build one boolean mask of the pixels inside any rectangle (agn.maps.polygon_mask(r.corners, "
+_INSIDE_HINT = ("build one boolean mask of the pixels inside any rectangle (agn_lite.maps.polygon_mask(r.corners, "
                 "alpha.shape), combined with |), then alpha[mask].mean() and alpha[~mask].mean().")
 
 
@@ -344,7 +344,7 @@ def check_iou(answer) -> Verdict:
 
 
 _METRIC_HINT = ("for each ground truth compute iou(pred, gt) and the angle difference modulo pi "
-                "(agn.metrics.angle_difference, in radians); the image is correct if ONE ground truth has "
+                "(agn_lite.metrics.angle_difference, in radians); the image is correct if ONE ground truth has "
                 "IoU > jaccard AND angle difference <= the tolerance.")
 
 
@@ -377,5 +377,5 @@ def check_is_correct(answer) -> Verdict:
         return None
 
     verdict = _run_cases(answer, _METRIC_HINT, [(args, expected) for _, args, expected in cases], describe)
-    return verdict if verdict is not None else _report(True, "your metric agrees with agn.metrics.is_correct on "
+    return verdict if verdict is not None else _report(True, "your metric agrees with agn_lite.metrics.is_correct on "
                                                              "every edge case.")

@@ -13,14 +13,14 @@ and closes it, so nothing is shown twice or goes stale. The notebooks display
 ``view.figure`` once as a plain image before ``view.widget``: that static copy is what
 GitHub, nbconvert and CI show, where widgets do not render.
 
-========================  ==========  ==================================================
-view                      notebook    controls
-========================  ==========  ==================================================
-:func:`grasp_explorer`    01          ``x``, ``y``, ``angle``, ``width``, ``length``
-:func:`maps_explorer`     02          ``shrink``, ``rotation``, ``zoom``
-:func:`attention_explorer` 04         ``image``, ``gate``, ``opacity``, ``gate1_off``, ``gate2_off``
-:func:`metric_explorer`   05          ``jaccard``, ``angle``, ``model``
-========================  ==========  ==================================================
+==========================  ========  ======================================================
+view                        notebook  controls
+==========================  ========  ======================================================
+:func:`grasp_explorer`      01        ``x``, ``y``, ``angle``, ``width``, ``length``
+:func:`maps_explorer`       02        ``shrink``, ``rotation``, ``zoom``
+:func:`attention_explorer`  04        ``image``, ``gate``, ``opacity``, ``stretch``, ``gate1_off``, ``gate2_off``
+:func:`metric_explorer`     05        ``jaccard``, ``angle``, ``model``
+==========================  ========  ======================================================
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from IPython.display import clear_output, display
 from .grasp import Grasp, GraspRectangle
 from .maps import decode, detect_grasps, draw_maps, polygon_mask
 from .metrics import match_table, point_correct
-from .plotting import overlay_attention, plot_rectangles, show_maps
+from .plotting import plot_rectangles, show_maps
 
 GT_COLOUR, PRED_COLOUR, NEG_COLOUR = "lime", "orange", "red"
 PASS_COLOUR, FAIL_COLOUR = "#2a9d3f", "#d62728"
@@ -127,12 +127,12 @@ def augmented_crop(image: np.ndarray, rectangles, rotation_deg: float = 0.0, zoo
 
 
 def format_table(header, rows, caption: str = "") -> widgets.HTML:
-    """A small HTML table (``rows`` of cells; floats: one decimal from 10 up, else two) for notebooks 03-05."""
+    """A small HTML table (``rows`` of cells; floats: one decimal from 1 up, else two) for notebooks 03-05."""
     def cell(v):
         if v is None:
             return "&ndash;"
-        if isinstance(v, float):  # 87.5 -> "87.5", 0.62 -> "0.62", 0.02 -> "0.02"
-            return f"{v:.1f}" if v == 0 or abs(v) >= 10 else f"{v:.2f}"
+        if isinstance(v, float):  # 87.5 -> "87.5", -8.0 -> "-8.0", 0.62 -> "0.62", 0.02 -> "0.02"
+            return f"{v:.1f}" if v == 0 or abs(v) >= 1 else f"{v:.2f}"
         return html.escape(str(v))
 
     head = "".join(f"<th style='padding:2px 10px'>{html.escape(str(h))}</th>" for h in header)
@@ -164,24 +164,28 @@ def load_history(checkpoint) -> dict:
 
 
 def plot_training(histories: dict, axes=None):
-    """Training loss, validation accuracy and validation mean IoU per epoch (the paper's Fig. 7).
+    """Training loss, validation accuracy and validation mean IoU (the paper's Fig. 7).
 
     ``histories`` maps a run's name to its history dict (``train``'s return value or
-    :func:`load_history`). The first two panels are :func:`agn_lite.plotting.plot_history`.
+    :func:`load_history`). The x axis counts training batches (epochs x batches per
+    epoch), so runs with epochs of different lengths line up.
     """
-    from .plotting import plot_history
-
     fig = None
     if axes is None:
         fig, axes = plt.subplots(1, 3, figsize=(10, 3.3))
-    plot_history(histories, axes=axes[:2])
     for name, history in histories.items():
-        axes[2].plot([e["epoch"] for e in history["epochs"]], [e["val_iou"] for e in history["epochs"]], label=name)
-    axes[2].set(xlabel="epoch", ylabel="mean IoU", ylim=(0, 1), title="validation IoU")
-    axes[2].grid(alpha=0.3)
+        per_epoch = history["config"]["batches_per_epoch"]
+        x = [e["epoch"] * per_epoch for e in history["epochs"]]
+        style = dict(marker="o", markersize=3, label=name)  # a one-epoch run is a single point
+        axes[0].plot(x, [e["train_loss"] for e in history["epochs"]], **style)
+        axes[1].plot(x, [100 * e["val_accuracy"] for e in history["epochs"]], **style)
+        axes[2].plot(x, [e["val_iou"] for e in history["epochs"]], **style)
+    axes[0].set(ylabel="training loss", yscale="log", title="training loss")
+    axes[1].set(ylabel="accuracy (%)", ylim=(0, 101), title="validation accuracy (IoU > 0.25)")
+    axes[2].set(ylabel="mean IoU", ylim=(0, 1), title="validation IoU")
     for ax in axes:
-        for line in ax.get_lines():
-            line.set(marker="o", markersize=3)  # a one-epoch run is a single point
+        ax.set_xlabel("training batches (of 8 crops)")
+        ax.grid(alpha=0.3)
         ax.title.set_fontsize(9)
         ax.legend(fontsize=7)
     if fig is not None:
@@ -401,6 +405,26 @@ def inside_mask(rectangles, shape) -> np.ndarray:
     return mask
 
 
+def draw_alpha(ax, image: np.ndarray, alpha: np.ndarray, opacity: float = 0.6, title: str = "",
+               stretch: bool = True):
+    """Attention coefficients over the image (resized to it); returns the colour mapping for a colorbar.
+
+    ``stretch=False``: colours span alpha's whole range 0 (suppressed) to 1 (passed).
+    ``stretch=True``: they span this map's own min to max, so small variations show;
+    the colorbar then shows those actual values. Notebook 04.
+    """
+    alpha = np.asarray(alpha, np.float32)
+    lo, hi = (float(alpha.min()), float(alpha.max())) if stretch else (0.0, 1.0)
+    if hi - lo < 1e-3:
+        lo, hi = lo - 5e-4, hi + 5e-4
+    resized = cv2.resize(alpha, image.shape[1::-1], interpolation=cv2.INTER_LINEAR)
+    ax.imshow(image)
+    shown = ax.imshow(resized, cmap="inferno", vmin=lo, vmax=hi, alpha=opacity)
+    ax.set_title(title, fontsize=9)
+    ax.axis("off")
+    return shown
+
+
 class gates_off:
     """``with gates_off(model, 1, 2): ...`` -- run an AGN with those gates switched off (alpha := 1).
 
@@ -470,8 +494,9 @@ def plot_alpha_histograms(model, data: SimpleNamespace, axes=None):
             values[gate]["elsewhere"].append(alpha[~mask])
     if axes is None:
         _, axes = plt.subplots(1, 2, figsize=(10, 3))
-    bins = np.linspace(0, 1, 41)
     for ax, gate in zip(axes, (2, 1)):
+        everything = np.concatenate(values[gate]["inside"] + values[gate]["elsewhere"])
+        bins = np.linspace(everything.min(), everything.max() + 1e-6, 41)  # the values' own range: they can be close
         for where, colour in (("elsewhere", "grey"), ("inside", GT_COLOUR)):
             ax.hist(np.concatenate(values[gate][where]), bins=bins, density=True, alpha=0.6, color=colour,
                     label=f"{where} the labels")
@@ -481,10 +506,13 @@ def plot_alpha_histograms(model, data: SimpleNamespace, axes=None):
     return axes
 
 
-def draw_attention_grid(model, data: SimpleNamespace, count: int = 3, opacity: float = 0.6):
-    """For ``count`` images: the image with its labels, alpha2 and alpha1 over it (notebook 04). Returns the figure."""
+def draw_attention_grid(model, data: SimpleNamespace, count: int = 3, opacity: float = 0.6, stretch: bool = True):
+    """For ``count`` images: the image with its labels, alpha2 and alpha1 over it (notebook 04). Returns the figure.
+
+    With ``stretch`` each map's colours span its own range (see :func:`draw_alpha`).
+    """
     count = min(count, len(data.images))
-    fig, axes = plt.subplots(count, 3, figsize=(7.5, 2.5 * count), squeeze=False)
+    fig, axes = plt.subplots(count, 3, figsize=(8.5, 2.5 * count), squeeze=False)
     for row in range(count):
         _, alphas = attention_maps(model, data.inputs[row])
         image = data.images[row]
@@ -493,8 +521,9 @@ def draw_attention_grid(model, data: SimpleNamespace, count: int = 3, opacity: f
         axes[row][0].set_title(f"image {row} (id {data.ids[row]}) + labels", fontsize=9)
         axes[row][0].axis("off")
         for col, gate in ((1, 2), (2, 1)):
-            shown = overlay_attention(axes[row][col], image, alphas[gate], opacity, f"alpha{gate}: {GATES[gate]}")
-        fig.colorbar(shown, ax=list(axes[row]), fraction=0.02, pad=0.02)
+            shown = draw_alpha(axes[row][col], image, alphas[gate], opacity, f"alpha{gate}: {GATES[gate]}", stretch)
+            fig.colorbar(shown, ax=axes[row][col], fraction=0.046, pad=0.03)
+    fig.tight_layout()
     return fig
 
 
@@ -517,11 +546,12 @@ class AttentionExplorer(View):
                                           indent=False)
         self.gate2_off = widgets.Checkbox(value=False, description="switch gate 2 off (alpha2 := 1)",
                                           indent=False)
+        self.stretch = widgets.Checkbox(value=True, description="stretch the colours to alpha's range", indent=False)
         self.info = widgets.HTML()
-        self.widget = widgets.VBox([widgets.HBox([self.image, self.gate]), self.opacity,
+        self.widget = widgets.VBox([widgets.HBox([self.image, self.gate]), widgets.HBox([self.opacity, self.stretch]),
                                     widgets.HBox([self.gate1_off, self.gate2_off]), self.info, self.output])
         self._cache: dict = {}
-        self._watch(self.image, self.gate, self.opacity, self.gate1_off, self.gate2_off)
+        self._watch(self.image, self.gate, self.opacity, self.stretch, self.gate1_off, self.gate2_off)
         self.update()
 
     def _run(self, index, off):
@@ -549,8 +579,9 @@ class AttentionExplorer(View):
         if gate in off:
             text = f"gate {gate} is switched off: alpha{gate} = 1 everywhere (the skip passes unchanged)."
         else:
-            text = (f"alpha{gate} ({self.alpha.shape[1]}x{self.alpha.shape[0]}): mean {self.alpha.mean():.2f}; "
-                    f"inside the ground-truth rectangles {inside:.2f}, elsewhere {outside:.2f}.")
+            text = (f"alpha{gate} ({self.alpha.shape[1]}x{self.alpha.shape[0]}): mean {self.alpha.mean():.2f}, "
+                    f"from {self.alpha.min():.2f} to {self.alpha.max():.2f}; inside the ground-truth rectangles "
+                    f"{inside:.2f}, elsewhere {outside:.2f}.")
         if off:
             text += (f"<br>Gate(s) {', '.join(map(str, off))} off: the quality map changed by up to "
                      f"{self.quality_change:.2f}.")
@@ -563,8 +594,8 @@ class AttentionExplorer(View):
         plot_rectangles(axes[0], truths, color=GT_COLOUR, linewidth=0.8)
         axes[0].set_title(f"image {index} + labels", fontsize=9)
         axes[0].axis("off")
-        shown = overlay_attention(axes[1], image, self.alpha, self.opacity.value,
-                                  f"alpha{gate}{' (off)' if gate in off else ''} over the image")
+        shown = draw_alpha(axes[1], image, self.alpha, self.opacity.value,
+                           f"alpha{gate}{' (off)' if gate in off else ''} over the image", self.stretch.value)
         fig.colorbar(shown, ax=axes[1], fraction=0.046, pad=0.03)
         q = axes[2].imshow(self.maps[0], cmap="viridis", vmin=0, vmax=1)
         if self.grasp is not None:
@@ -586,7 +617,7 @@ def attention_explorer(model, data: SimpleNamespace, name: str = "AGN") -> Atten
 
     ``data`` comes from :func:`collect` (images, inputs, truths). Returns an
     :class:`AttentionExplorer`: controls ``.image``, ``.gate`` (1 or 2), ``.opacity``,
-    ``.gate1_off``, ``.gate2_off``; state ``.alphas`` (``{1: alpha1, 2: alpha2}``),
+    ``.stretch`` (colours over alpha's own range), ``.gate1_off``, ``.gate2_off``; state ``.alphas`` (``{1: alpha1, 2: alpha2}``),
     ``.alpha`` (the shown gate's), ``.maps`` / ``.reference_maps`` (decoded, with the
     switches / with all gates on), ``.grasp``, ``.alpha_inside`` / ``.alpha_outside``,
     ``.info`` (HTML), ``.figure``; ``.widget`` to display.
@@ -626,14 +657,17 @@ def plot_jaccard_sweep(results: dict, paper: dict | None = None, ax=None):
     """Accuracy (%) against the Jaccard threshold: measured runs solid, the paper's dashed (Table I)."""
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 3.6))
+    from .paper import JACCARD_COLUMNS
+
+    colours = {}
     for name, accuracy in results.items():
         points = sorted((float(j), 100 * float(a)) for j, a in accuracy.items())  # keys 0.25 or "0.25"
-        ax.plot(*zip(*points), "o-", label=name)
+        colours[name.split()[0]] = ax.plot(*zip(*points), "o-", label=name)[0].get_color()
     for name, row in (paper or {}).items():
-        from .paper import JACCARD_COLUMNS
-
         pts = [(j, v) for j, v in zip(JACCARD_COLUMNS, row) if v is not None]
-        ax.plot(*zip(*pts), "x--", alpha=0.7, label=name if "paper" in name else f"{name} (paper)")
+        same = [c for key, c in colours.items() if key in name]  # the paper's AGN in our AGN's colour
+        ax.plot(*zip(*pts), "x--", alpha=0.7, color=same[0] if same else None,
+                label=name if "paper" in name else f"{name} (paper)")
     ax.set(xlabel="Jaccard threshold", ylabel="accuracy (%)", ylim=(0, 101), title="accuracy vs Jaccard threshold")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -685,6 +719,8 @@ class MetricExplorer(View):
         ax = fig.add_subplot(grid[0, :])
         bests = [r[1] for r in results]
         ax.bar(range(len(bests)), bests, color=[PASS_COLOUR if r[0] else FAIL_COLOUR for r in results])
+        zero = [k for k, b in enumerate(bests) if b <= 0]  # no bar to see: mark them
+        ax.plot(zero, [0.02] * len(zero), "x", color=FAIL_COLOUR, markersize=5)
         ax.axhline(j, color="black", linestyle="--", linewidth=1, label=f"Jaccard threshold {j:.2f}")
         ax.set_xticks(range(len(bests)))
         ax.tick_params(labelsize=7)
@@ -721,6 +757,6 @@ def metric_explorer(data: SimpleNamespace, show: int = 8) -> MetricExplorer:
 
 __all__ = ["held_out_dataset", "crop_image", "collect", "augmented_crop", "format_table", "load_history",
            "plot_training", "grasp_vector", "draw_grasp", "draw_grasp_pair", "grasp_explorer", "draw_maps_view",
-           "maps_explorer", "inside_mask", "gates_off", "attention_maps", "alpha_inside_outside",
+           "maps_explorer", "inside_mask", "draw_alpha", "gates_off", "attention_maps", "alpha_inside_outside",
            "attention_summary", "plot_alpha_histograms", "draw_attention_grid", "attention_explorer", "explain", "plot_jaccard_sweep",
            "metric_explorer"]

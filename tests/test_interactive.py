@@ -210,3 +210,44 @@ def test_held_out_dataset_and_helpers(tmp_path):
     ax = interactive.plot_jaccard_sweep({"AGN": {"0.25": 0.9, "0.30": 0.8}}, {"AGN": (97.8, None, 90.0)})
     assert len(ax.lines) == 2
     plt.close(ax.figure)
+
+
+def test_attention_helpers(painted):
+    torch.manual_seed(0)
+    model = AGN()
+    data = interactive.collect({"AGN": model}, painted, indices=[0, 1])
+    with pytest.raises(RuntimeError):
+        with interactive.gates_off(model, 1, 2):
+            assert not model.gate1.enabled and not model.gate2.enabled
+            raise RuntimeError
+    assert model.gate1.enabled and model.gate2.enabled  # restored even after an error
+    _, alphas = interactive.attention_maps(model, data.inputs[0], off=(2,))
+    assert np.all(alphas[2] == 1) and not np.all(alphas[1] == 1)
+    rows = interactive.attention_summary(model, data)
+    assert len(rows) == 2 and len(rows[0]) == 5 and all(0 < v < 1 for v in rows[0][1:])
+    plt.close(interactive.draw_attention_grid(model, data, count=2))
+    plt.close(interactive.plot_alpha_histograms(model, data)[0].figure)
+    view = interactive.attention_explorer(model, data)
+    stretched = view.figure.axes[1].images[1].get_clim()
+    view.stretch.value = False
+    assert view.figure.axes[1].images[1].get_clim() == (0.0, 1.0) != stretched
+
+
+def test_training_history_helpers(tmp_path):
+    import json
+
+    history = {"config": {"batches_per_epoch": 10}, "epochs": [
+        {"epoch": e, "train_loss": 1 / e, "val_loss": 1.0, "val_accuracy": 0.1 * e, "val_iou": 0.05 * e}
+        for e in (1, 2, 3)]}
+    (tmp_path / "agn_rgb_history.json").write_text(json.dumps(history))
+    assert interactive.load_history(tmp_path / "agn_rgb.pt") == history
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "history.json").write_text(json.dumps(history))
+    assert interactive.load_history(tmp_path / "run" / "best.pt") == history
+    from agn_lite.errors import InputError
+
+    with pytest.raises(InputError, match="no training history"):
+        interactive.load_history(tmp_path / "nothing" / "best.pt")
+    axes = interactive.plot_training({"AGN": history})
+    assert list(axes[1].lines[0].get_xdata()) == [10, 20, 30]  # batches, not epochs
+    plt.close(axes[0].figure)

@@ -73,6 +73,14 @@ def test_doctor_is_mentioned_in_the_first_lesson():
     assert "doctor()" in nb.cells[0].source and "doctor" in nb.cells[1].source
 
 
+@pytest.fixture(scope="module")
+def lesson_data():
+    """Generate the synthetic set once, before the first notebook (not inside its time budget)."""
+    from agn_lite.synthetic import ensure_dataset
+
+    return ensure_dataset(progress=False)
+
+
 def execute(path: Path, workdir: Path, monkeypatch):
     """Run a copy of ``path`` in ``workdir`` on a fresh kernel of *this* Python, in quick mode."""
     from nbclient import NotebookClient
@@ -98,7 +106,7 @@ def execute(path: Path, workdir: Path, monkeypatch):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=ids(NOTEBOOKS))
-def test_runs_top_to_bottom_in_quick_mode(path, tmp_path, monkeypatch):
+def test_runs_top_to_bottom_in_quick_mode(path, tmp_path, monkeypatch, lesson_data):
     pytest.importorskip("nbclient")
     nb, seconds = execute(path, tmp_path, monkeypatch)
     images, errors, warnings = 0, [], []
