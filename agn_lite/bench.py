@@ -8,6 +8,8 @@ each the median over ``runs`` repetitions after a warm-up:
   codebases lose their time);
 * ``end_to_end_ms`` -- from an RGB crop to the best grasp: preprocess, forward, post.
 
+Models run as ``predict`` runs them: BatchNorm folded into the convolutions.
+
 The input is a crop of a synthetic sample, so the post-processing sees realistic
 maps. AGN and FCN use the shipped weights when present; GG-CNN is randomly
 initialised (its speed does not depend on its weights).
@@ -19,11 +21,12 @@ import platform
 import statistics
 import time
 
+import cv2
 import torch
 
 from .checkpoint import WEIGHTS_DIR, load_model
 from .data import GraspDataset, preprocess
-from .inference import grasps_from_output, predict_maps
+from .inference import fold_batchnorm, grasps_from_output, predict_maps
 from .models import MODEL_NAMES, build_model, count_parameters
 from .train import resolve_device
 
@@ -66,18 +69,23 @@ def _bench_crop():
 def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:
     """Time every model; return ``{"device": ..., "models": {name: {params, forward_ms, post_ms, end_to_end_ms}}}``."""
     device = resolve_device(device)
+    # On 224 x 224 maps OpenCV's thread pool costs more than it saves (measured here:
+    # end-to-end 8.2 ms with 2 OpenCV threads, 6.4 ms with 1); this process only.
+    cv2.setNumThreads(1)
     sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
     rgb = _bench_crop()
     result = {"device": device_name(device), "torch": torch.__version__, "runs": runs, "input": "rgb 1x3x224x224",
+              "opencv_threads": 1,
               "models": {}}
     for name in models:
         shipped = WEIGHTS_DIR / f"{name}_rgb.pt"
         model = load_model(shipped, map_location=device)[0] if shipped.is_file() else build_model(name).eval()
-        model = model.to(device)
+        params = count_parameters(model)  # of the trained network, before folding
+        model = fold_batchnorm(model).to(device)  # as deployed by GraspDetector
         x = torch.from_numpy(preprocess(rgb))[None].to(device)
         output = predict_maps(model, x)[0]
         result["models"][name] = {
-            "params": count_parameters(model),
+            "params": params,
             "weights": "shipped" if shipped.is_file() else "random init",
             "forward_ms": _median_ms(lambda: predict_maps(model, x), runs, warmup, sync),
             "post_ms": _median_ms(lambda: grasps_from_output(output), runs, warmup, lambda: None),

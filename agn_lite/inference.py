@@ -7,9 +7,12 @@ numbers of ``evaluate``, ``predict`` and ``bench`` describe one pipeline.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from .checkpoint import load_model
 from .data import preprocess
@@ -20,6 +23,23 @@ from .maps import decode, detect_grasps
 def network_stride(model: torch.nn.Module) -> int:
     """The factor the input sides must be divisible by (1 for models that take any size)."""
     return int(getattr(model, "stride", 1))
+
+
+def fold_batchnorm(model: torch.nn.Module) -> torch.nn.Module:
+    """An eval-mode copy of ``model`` with each conv -> BatchNorm pair merged into one conv.
+
+    In eval mode BatchNorm is a fixed per-channel scale and shift, which can be folded
+    into the preceding convolution's weights: the same outputs (to float rounding),
+    one layer less to run. Training keeps the unfolded model.
+    """
+    model = copy.deepcopy(model).eval()
+    for module in model.modules():
+        if isinstance(module, torch.nn.Sequential):
+            for i in range(len(module) - 1):
+                conv, norm = module[i], module[i + 1]
+                if isinstance(conv, torch.nn.Conv2d) and isinstance(norm, torch.nn.BatchNorm2d):
+                    module[i], module[i + 1] = fuse_conv_bn_eval(conv, norm), torch.nn.Identity()
+    return model
 
 
 @torch.inference_mode()
@@ -44,7 +64,7 @@ class GraspDetector:
     """
 
     def __init__(self, model: torch.nn.Module, input: str = "rgb"):
-        self.model, self.input = model.eval(), input
+        self.model, self.input = fold_batchnorm(model), input
 
     @classmethod
     def from_checkpoint(cls, path, device="cpu") -> "GraspDetector":

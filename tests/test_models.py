@@ -148,3 +148,21 @@ def test_eval_deterministic(name):
     with torch.inference_mode():  # eval mode uses running statistics: an image's maps don't depend on its batch
         batch = torch.cat([x, torch.randn(3, 3, 96, 128)])
         torch.testing.assert_close(model(batch)[:1], model(x), rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
+def test_folding_batchnorm_keeps_the_outputs(name):
+    from agn_lite.inference import fold_batchnorm
+
+    torch.manual_seed(5)
+    model = build_model(name, "rgb")
+    with torch.no_grad():  # non-trivial running statistics
+        model.train()
+        model(torch.randn(4, 3, 96, 96) * 2 + 0.5)
+    model.eval()
+    folded = fold_batchnorm(model)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules()) == (name != "ggcnn")  # a copy
+    x = torch.randn(2, 3, 96, 96)
+    with torch.inference_mode():
+        torch.testing.assert_close(folded(x), model(x), rtol=1e-4, atol=1e-5)
