@@ -86,12 +86,16 @@ def _predict(args):
     from .inference import GraspDetector
     from .plotting import draw_grasps
 
-    detector = GraspDetector.from_checkpoint(args.checkpoint or pretrained_path("agn", "rgb"))
+    checkpoint = args.checkpoint or pretrained_path("agn", "rgb")
+    detector = GraspDetector.from_checkpoint(checkpoint)
     rgb = load_rgb(args.image) if detector.input != "depth" else None
     if detector.input != "rgb" and not args.depth:
-        raise InputError(f"this checkpoint takes {detector.input} input: pass the depth image with --depth")
+        raise InputError(f"'{checkpoint}' takes {detector.input} input: pass the depth image with --depth")
+    if detector.input == "rgb" and args.depth:
+        raise InputError(f"'{checkpoint}' takes rgb input only, but --depth was given: "
+                         f"use a depth or rgbd checkpoint, or leave out --depth")
     depth = load_depth(args.depth) if args.depth else None
-    grasps = detector(rgb, depth if detector.input != "rgb" else None, n=args.n)
+    grasps = detector(rgb, depth, n=args.n)
     if args.out:
         import cv2
 

@@ -35,6 +35,8 @@ def test_user_mistakes_exit_2_with_one_line(capsys, tmp_path, checkpoint):
         (["predict", str(tmp_path / "broken.png"), "--checkpoint", str(checkpoint)], "not a valid image"),
         (["predict", str(tmp_path / "missing.png"), "--checkpoint", str(checkpoint)], "image not found"),
         (["evaluate", "--checkpoint", str(tmp_path / "broken.png")], "not a readable AGN-lite checkpoint"),
+        (["predict", str(tmp_path / "broken.png"), "--checkpoint", str(checkpoint), "--depth", "d.tiff"],
+         "takes rgb input only"),
     ]
     for argv, message in cases:
         code, _, err = run(capsys, *argv)
