@@ -88,12 +88,12 @@ def _predict(args):
 
     checkpoint = args.checkpoint or pretrained_path("agn", "rgb")
     detector = GraspDetector.from_checkpoint(checkpoint)
-    rgb = load_rgb(args.image) if detector.input != "depth" else None
     if detector.input != "rgb" and not args.depth:
         raise InputError(f"'{checkpoint}' takes {detector.input} input: pass the depth image with --depth")
     if detector.input == "rgb" and args.depth:
         raise InputError(f"'{checkpoint}' takes rgb input only, but --depth was given: "
                          f"use a depth or rgbd checkpoint, or leave out --depth")
+    rgb = load_rgb(args.image) if detector.input != "depth" else None
     depth = load_depth(args.depth) if args.depth else None
     grasps = detector(rgb, depth, n=args.n)
     if args.out:
