@@ -8,4 +8,4 @@ start instantly.
 
 __version__ = "0.1.0"
 
-from .doctor import doctor  # noqa: E402  (stdlib only: `agn_lite.doctor()` when sliders do not show)
+from .doctor import doctor  # noqa: E402, F401  (stdlib only: `agn_lite.doctor()` when sliders do not show)

@@ -48,7 +48,7 @@ def _train(args):
 def _evaluate(args):
     from .checkpoint import load_model
     from .cornell import find_cornell_samples
-    from .data import GraspDataset, split_description
+    from .data import GraspDataset
     from .evaluate import evaluate_model
     from .train import TrainConfig, make_splits, resolve_device
 
