@@ -50,14 +50,12 @@ def _evaluate(args):
     from .cornell import find_cornell_samples
     from .data import GraspDataset
     from .evaluate import evaluate_model
-    from .train import TrainConfig, make_splits, resolve_device
+    from .train import held_out_samples, resolve_device
 
     model, config = load_model(args.checkpoint, map_location=resolve_device(args.device))
     data = _data_dir(args.data)
     if args.subset == "test":
-        keys = {k: config[k] for k in ("model", "input", "seed", "split", "test_fraction", "val_fraction",
-                                       "max_images") if k in config}
-        samples = make_splits(TrainConfig(data=data, **keys))[2]
+        samples = held_out_samples(config, data)
         split = f"test split of the checkpoint's run ({config.get('split_description', config.get('split'))})"
     else:
         samples = find_cornell_samples(data)

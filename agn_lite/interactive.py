@@ -38,7 +38,7 @@ from IPython.display import clear_output, display
 from .grasp import Grasp, GraspRectangle
 from .maps import decode, detect_grasps, draw_maps, polygon_mask
 from .metrics import match_table, point_correct
-from .plotting import plot_rectangles, show_maps
+from .plotting import overlay_attention, plot_rectangles, show_maps
 
 GT_COLOUR, PRED_COLOUR, NEG_COLOUR = "lime", "orange", "red"
 PASS_COLOUR, FAIL_COLOUR = "#2a9d3f", "#d62728"
@@ -58,12 +58,9 @@ def held_out_dataset(config: dict, crop: str = "gt_centre", data=None):
     """
     from .data import GraspDataset
     from .synthetic import ensure_dataset
-    from .train import TrainConfig, make_splits
+    from .train import held_out_samples
 
-    keys = ("seed", "split", "test_fraction", "val_fraction", "max_images")
-    settings = TrainConfig(data=str(data or ensure_dataset(progress=False)),
-                           **{k: config[k] for k in keys if k in config})
-    test = make_splits(settings)[2]
+    test = held_out_samples(config, data or ensure_dataset(progress=False))
     return GraspDataset(test, config.get("output_size", 224), config.get("input", "rgb"), crop)
 
 
@@ -405,26 +402,6 @@ def inside_mask(rectangles, shape) -> np.ndarray:
     return mask
 
 
-def draw_alpha(ax, image: np.ndarray, alpha: np.ndarray, opacity: float = 0.6, title: str = "",
-               stretch: bool = True):
-    """Attention coefficients over the image (resized to it); returns the colour mapping for a colorbar.
-
-    ``stretch=False``: colours span alpha's whole range 0 (suppressed) to 1 (passed).
-    ``stretch=True``: they span this map's own min to max, so small variations show;
-    the colorbar then shows those actual values. Notebook 04.
-    """
-    alpha = np.asarray(alpha, np.float32)
-    lo, hi = (float(alpha.min()), float(alpha.max())) if stretch else (0.0, 1.0)
-    if hi - lo < 1e-3:
-        lo, hi = lo - 5e-4, hi + 5e-4
-    resized = cv2.resize(alpha, image.shape[1::-1], interpolation=cv2.INTER_LINEAR)
-    ax.imshow(image)
-    shown = ax.imshow(resized, cmap="inferno", vmin=lo, vmax=hi, alpha=opacity)
-    ax.set_title(title, fontsize=9)
-    ax.axis("off")
-    return shown
-
-
 class gates_off:
     """``with gates_off(model, 1, 2): ...`` -- run an AGN with those gates switched off (alpha := 1).
 
@@ -509,7 +486,7 @@ def plot_alpha_histograms(model, data: SimpleNamespace, axes=None):
 def draw_attention_grid(model, data: SimpleNamespace, count: int = 3, opacity: float = 0.6, stretch: bool = True):
     """For ``count`` images: the image with its labels, alpha2 and alpha1 over it (notebook 04). Returns the figure.
 
-    With ``stretch`` each map's colours span its own range (see :func:`draw_alpha`).
+    With ``stretch`` each map's colours span its own range (see :func:`agn_lite.plotting.overlay_attention`).
     """
     count = min(count, len(data.images))
     fig, axes = plt.subplots(count, 3, figsize=(8.5, 2.5 * count), squeeze=False)
@@ -521,7 +498,7 @@ def draw_attention_grid(model, data: SimpleNamespace, count: int = 3, opacity: f
         axes[row][0].set_title(f"image {row} (id {data.ids[row]}) + labels", fontsize=9)
         axes[row][0].axis("off")
         for col, gate in ((1, 2), (2, 1)):
-            shown = draw_alpha(axes[row][col], image, alphas[gate], opacity, f"alpha{gate}: {GATES[gate]}", stretch)
+            shown = overlay_attention(axes[row][col], image, alphas[gate], opacity, f"alpha{gate}: {GATES[gate]}", stretch)
             fig.colorbar(shown, ax=axes[row][col], fraction=0.046, pad=0.03)
     fig.tight_layout()
     return fig
@@ -594,8 +571,8 @@ class AttentionExplorer(View):
         plot_rectangles(axes[0], truths, color=GT_COLOUR, linewidth=0.8)
         axes[0].set_title(f"image {index} + labels", fontsize=9)
         axes[0].axis("off")
-        shown = draw_alpha(axes[1], image, self.alpha, self.opacity.value,
-                           f"alpha{gate}{' (off)' if gate in off else ''} over the image", self.stretch.value)
+        shown = overlay_attention(axes[1], image, self.alpha, self.opacity.value,
+                                  f"alpha{gate}{' (off)' if gate in off else ''} over the image", self.stretch.value)
         fig.colorbar(shown, ax=axes[1], fraction=0.046, pad=0.03)
         q = axes[2].imshow(self.maps[0], cmap="viridis", vmin=0, vmax=1)
         if self.grasp is not None:
@@ -757,6 +734,6 @@ def metric_explorer(data: SimpleNamespace, show: int = 8) -> MetricExplorer:
 
 __all__ = ["held_out_dataset", "crop_image", "collect", "augmented_crop", "format_table", "load_history",
            "plot_training", "grasp_vector", "draw_grasp", "draw_grasp_pair", "grasp_explorer", "draw_maps_view",
-           "maps_explorer", "inside_mask", "draw_alpha", "gates_off", "attention_maps", "alpha_inside_outside",
+           "maps_explorer", "inside_mask", "gates_off", "attention_maps", "alpha_inside_outside",
            "attention_summary", "plot_alpha_histograms", "draw_attention_grid", "attention_explorer", "explain", "plot_jaccard_sweep",
            "metric_explorer"]

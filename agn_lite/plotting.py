@@ -85,11 +85,21 @@ def plot_history(histories: dict, axes=None):
     return axes
 
 
-def overlay_attention(ax, image: np.ndarray, alpha: np.ndarray, opacity: float = 0.5, title: str = ""):
-    """Attention coefficients (resized to the image) over the image, 0 = suppressed, 1 = passed (notebook 04)."""
-    alpha = cv2.resize(np.asarray(alpha, np.float32), image.shape[1::-1], interpolation=cv2.INTER_LINEAR)
+def overlay_attention(ax, image: np.ndarray, alpha: np.ndarray, opacity: float = 0.5, title: str = "",
+                      stretch: bool = False):
+    """Attention coefficients (resized to the image) over the image; returns the mapping for a colorbar.
+
+    ``stretch=False``: colours span alpha's whole range, 0 (suppressed) to 1 (passed).
+    ``stretch=True``: they span this map's own min to max, so small variations show
+    (the colorbar then shows those actual values). Notebook 04.
+    """
+    alpha = np.asarray(alpha, np.float32)
+    lo, hi = (float(alpha.min()), float(alpha.max())) if stretch else (0.0, 1.0)
+    if hi - lo < 1e-3:
+        lo, hi = lo - 5e-4, hi + 5e-4
+    resized = cv2.resize(alpha, image.shape[1::-1], interpolation=cv2.INTER_LINEAR)
     ax.imshow(image)
-    shown = ax.imshow(alpha, cmap="inferno", vmin=0, vmax=1, alpha=opacity)
+    shown = ax.imshow(resized, cmap="inferno", vmin=lo, vmax=hi, alpha=opacity)
     ax.set_title(title, fontsize=9)
     ax.axis("off")
     return shown

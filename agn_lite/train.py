@@ -78,6 +78,15 @@ def make_splits(config: TrainConfig):
     return train, val, test
 
 
+def held_out_samples(config: dict, data) -> list:
+    """The test split of the run a checkpoint's ``config`` describes, rebuilt on ``data``.
+
+    Used by ``evaluate --subset test`` and the notebooks: only the split settings matter.
+    """
+    keys = ("seed", "split", "test_fraction", "val_fraction", "max_images")
+    return make_splits(TrainConfig(data=str(data), **{k: config[k] for k in keys if k in config}))[2]
+
+
 def epoch_indices(n_samples: int, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1) -> list[int]:
     """The sample indices of one epoch for one process: seeded by (seed, epoch), sharded by rank.
 
