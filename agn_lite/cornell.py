@@ -11,8 +11,11 @@ an ``objects.csv`` (``id,object``) that records which object each image shows.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import os
 import re
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,17 +23,50 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .checks import input_file
 from .errors import InputError
 
 _LABEL_NAME = re.compile(r"pcd(\d+)cpos\.txt$")
 
 
+@contextlib.contextmanager
+def _quiet_decoders():
+    """Silence the image libraries' own messages: a corrupt file gets one line from the kit, not theirs.
+
+    OpenCV logs through its own logger (TIFF errors); libpng writes to the process's
+    stderr itself ("libpng error: ..."), so file descriptor 2 is pointed at the null
+    device for the duration of the block (a few milliseconds: anything another thread
+    writes to stderr meanwhile is lost too).
+    """
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    sys.stderr.flush()
+    saved = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 2)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+        cv2.utils.logging.setLogLevel(level)
+
+
 def _read_image(path, flags) -> np.ndarray:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"image not found: '{path}'")
+    path = input_file(path, "image")
     # imdecode(fromfile) rather than imread: it also opens non-ASCII paths on Windows.
-    image = cv2.imdecode(np.fromfile(str(path), dtype=np.uint8), flags)
+    try:
+        data = np.fromfile(str(path), dtype=np.uint8)
+    except OSError as e:
+        raise InputError(f"cannot read '{path}' ({e.strerror})") from None
+    if data.size == 0:
+        raise InputError(f"cannot decode '{path}': the file is empty (0 bytes)")
+    try:
+        with _quiet_decoders():
+            image = cv2.imdecode(data, flags)
+    except cv2.error:
+        image = None
     if image is None:
         raise InputError(f"cannot decode '{path}': not a valid image file (corrupt or wrong format)")
     return image
@@ -62,6 +98,20 @@ def load_depth(path) -> np.ndarray:
         filled = np.where(holes, 0, depth / scale).astype(np.float32)
         depth = cv2.inpaint(filled, holes.astype(np.uint8), 1, cv2.INPAINT_NS) * scale
     return depth
+
+
+def load_images(rgb_path=None, depth_path=None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(load_rgb(rgb_path), load_depth(depth_path))``, ``None`` for a path not given.
+
+    When both are given they must show the same pixels: images of different sizes raise
+    an :class:`~agn_lite.errors.InputError` naming both files.
+    """
+    rgb = load_rgb(rgb_path) if rgb_path is not None else None
+    depth = load_depth(depth_path) if depth_path is not None else None
+    if rgb is not None and depth is not None and rgb.shape[:2] != depth.shape:
+        raise InputError(f"'{depth_path}' is {depth.shape[1]}x{depth.shape[0]} but '{rgb_path}' is "
+                         f"{rgb.shape[1]}x{rgb.shape[0]}: RGB and depth must have the same size")
+    return rgb, depth
 
 
 @dataclass(frozen=True)
@@ -99,8 +149,9 @@ def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]
     """
     root = Path(root)
     if not root.is_dir():
-        raise InputError(f"data folder not found: '{root}' (expected a folder of Cornell-format "
-                         f"files such as pcd0100r.png and pcd0100cpos.txt)")
+        problem = f"data folder '{root}' is a file" if root.exists() else f"data folder not found: '{root}'"
+        raise InputError(f"{problem} (expected a folder of Cornell-format files such as pcd0100r.png "
+                         f"and pcd0100cpos.txt)")
     samples, missing, tables = [], [], {}
     for label in root.rglob("pcd*cpos.txt"):
         match = _LABEL_NAME.match(label.name)

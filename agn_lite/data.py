@@ -25,15 +25,16 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections import Counter
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 import torch
 
-from .cornell import CornellSample, load_depth, load_rgb
+from .cornell import CornellSample, load_images
 from .errors import InputError
-from .grasp import GraspRectangle, load_cornell_rectangles
+from .grasp import GraspRectangle, describe_dropped, load_cornell_rectangles
 from .maps import draw_maps, encode
 
 INPUTS = ("rgb", "depth", "rgbd")
@@ -43,10 +44,15 @@ CROPS = ("gt_centre", "image_centre")
 def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, input: str = "rgb") -> np.ndarray:
     """Normalise an image into the network's input, a float32 array C x H x W.
 
-    * RGB: scaled to [0, 1], minus the image's own mean (one scalar), as in GG-CNN.
-    * Depth: minus its own mean, clipped to [-1, 1] (metres: the object's relief).
-    * ``input="rgbd"`` stacks the channels as R, G, B, D.
+    * RGB: H x W x 3 integers 0..255 (uint8, as images are read), scaled to [0, 1],
+      minus the image's own mean (one scalar), as in GG-CNN. A grayscale H x W image
+      is used as three equal channels. Floats are refused: 0..1 and 0..255 cannot be
+      told apart reliably, so convert explicitly (``(image * 255).astype(np.uint8)``).
+    * Depth: H x W metres, finite (holes filled, as :func:`~agn_lite.cornell.load_depth`
+      does), minus its own mean, clipped to [-1, 1] (the object's relief).
+    * ``input="rgbd"`` stacks the channels as R, G, B, D; both images must have one size.
 
+    Anything else raises :class:`~agn_lite.errors.InputError`.
     Introduced in notebook 02; the dataset, the evaluation and ``predict`` all use it.
     """
     if input not in INPUTS:
@@ -55,14 +61,48 @@ def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, i
     if input in ("rgb", "rgbd"):
         if rgb is None:
             raise InputError(f"input={input!r} needs an RGB image")
-        image = np.asarray(rgb, np.float32) / 255.0
+        image = _rgb_array(rgb).astype(np.float32) / 255.0
         channels.append((image - image.mean()).transpose(2, 0, 1))
     if input in ("depth", "rgbd"):
         if depth is None:
             raise InputError(f"input={input!r} needs a depth image (pcdXXXXd.tiff)")
-        d = np.asarray(depth, np.float32)
+        d = _depth_array(depth)
         channels.append(np.clip(d - d.mean(), -1.0, 1.0)[None])
+    if len(channels) == 2 and channels[0].shape[1:] != channels[1].shape[1:]:
+        (_, h, w), (_, hd, wd) = channels[0].shape, channels[1].shape
+        raise InputError(f"the RGB image is {w}x{h} but the depth image is {wd}x{hd}: they must have the same size")
     return np.ascontiguousarray(np.concatenate(channels), dtype=np.float32)
+
+
+def _rgb_array(rgb) -> np.ndarray:
+    """``rgb`` as an H x W x 3 integer array of 0..255, or an InputError saying what it is instead."""
+    image = np.asarray(rgb)
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[..., 0]
+    if image.ndim == 2:  # grayscale: the same value in R, G and B
+        image = np.stack([image] * 3, axis=-1)
+    if image.ndim != 3 or image.shape[2] != 3 or image.size == 0:
+        raise InputError(f"expected an RGB image of shape H x W x 3 (or a grayscale H x W), got shape {image.shape}")
+    if image.dtype.kind not in "ui":
+        hint = " (for values in 0..1 pass (image * 255).astype(np.uint8))" if image.dtype.kind == "f" else ""
+        raise InputError(f"expected RGB values as integers 0..255 (uint8), got {image.dtype}{hint}")
+    if image.dtype != np.uint8 and (image.min() < 0 or image.max() > 255):
+        raise InputError(f"expected RGB values 0..255, got {image.min()}..{image.max()}")
+    return image
+
+
+def _depth_array(depth) -> np.ndarray:
+    """``depth`` as an H x W float32 array of finite values, or an InputError saying what it is instead."""
+    d = np.asarray(depth)
+    if d.ndim == 3 and d.shape[2] == 1:
+        d = d[..., 0]
+    if d.ndim != 2 or d.size == 0 or d.dtype.kind not in "uif":
+        raise InputError(f"expected a depth image of H x W numbers (metres), got {d.dtype} of shape {d.shape}")
+    d = d.astype(np.float32)
+    if not np.isfinite(d).all():
+        raise InputError("the depth image has NaN or infinite pixels: fill its holes first "
+                         "(agn_lite.cornell.load_depth does)")
+    return d
 
 
 @dataclass(frozen=True)
@@ -101,16 +141,19 @@ class GraspDataset(torch.utils.data.Dataset):
     * ``targets``: float32 tensor 4 x S x S -- quality, cos 2theta, sin 2theta, width / 150.
     * ``rectangles``: float32 tensor K x 4 x 2, the positive rectangles in crop pixels.
 
-    Label files are read once, here. Samples whose positives are all unusable (NaN)
-    are skipped with a warning; their count is ``self.skipped``. Decoded images are
-    cached in memory when ``cache=True`` (about 2 MB per 640 x 480 RGB-D sample).
+    Label files are read once, here. Unusable rectangles are dropped (see
+    :func:`~agn_lite.grasp.load_cornell_rectangles`; ``self.dropped`` maps each label
+    file that lost some to the reasons) and samples left without a positive are skipped
+    (``self.skipped``, the count); one warning names the files, unless ``warn=False``
+    (see :func:`check_datasets`). Decoded images are cached in memory when
+    ``cache=True`` (about 2 MB per 640 x 480 RGB-D sample).
     Use :meth:`collate` as the DataLoader's ``collate_fn`` (rectangle counts vary).
     Introduced in notebook 02.
     """
 
     def __init__(self, samples: list[CornellSample], output_size: int = 224, input: str = "rgb",
                  crop: str = "gt_centre", augment: bool | Augmentation = False, cache: bool = True,
-                 seed: int | None = None):
+                 seed: int | None = None, warn: bool = True):
         if input not in INPUTS:
             raise InputError(f"input must be one of {', '.join(INPUTS)}; got {input!r}")
         if crop not in CROPS:
@@ -120,21 +163,25 @@ class GraspDataset(torch.utils.data.Dataset):
         self.output_size, self.input, self.crop, self.cache = output_size, input, crop, cache
         self.augmentation = Augmentation() if augment is True else (augment or None)
         self.rng = np.random.default_rng(seed)
-        self.samples, self.rectangles, self.skipped = [], [], 0
+        self.samples, self.rectangles, self.dropped, self.skipped_files = [], [], {}, []
         for sample in samples:
             if input != "rgb" and sample.depth is None:
                 raise InputError(f"input={input!r} needs depth, but '{sample.rgb.with_name(f'pcd{sample.id}d.tiff')}'"
                                  f" is missing (RGB-only data: use input='rgb')")
-            rects, _ = load_cornell_rectangles(sample.positives, return_dropped=True)
+            rects, dropped = load_cornell_rectangles(sample.positives, return_dropped=True)
+            if dropped:
+                self.dropped[sample.positives.name] = dropped
             if not rects:
-                self.skipped += 1
+                self.skipped_files.append(sample.positives.name)
                 continue
             self.samples.append(sample)
             self.rectangles.append(np.stack([r.corners for r in rects]))
-        if self.skipped:
-            warnings.warn(f"skipped {self.skipped} sample(s) without a usable positive rectangle", stacklevel=2)
+        self.skipped = len(self.skipped_files)
+        summary = label_summary(self) if warn else None
+        if summary:
+            warnings.warn(summary, stacklevel=2)
         if not self.samples:
-            raise InputError("no sample has a usable positive rectangle")
+            raise InputError(f"no sample has a usable positive rectangle (in {_files(self.skipped_files)})")
         self._images: dict[int, tuple] = {}
 
     def __len__(self) -> int:
@@ -145,11 +192,8 @@ class GraspDataset(torch.utils.data.Dataset):
         if index in self._images:
             return self._images[index]
         sample = self.samples[index]
-        rgb = load_rgb(sample.rgb) if self.input != "depth" else None
-        depth = load_depth(sample.depth) if self.input != "rgb" else None
-        if rgb is not None and depth is not None and rgb.shape[:2] != depth.shape:
-            raise InputError(f"'{sample.depth}' is {depth.shape[1]}x{depth.shape[0]} but '{sample.rgb}' is "
-                             f"{rgb.shape[1]}x{rgb.shape[0]}: RGB and depth must have the same size")
+        rgb, depth = load_images(sample.rgb if self.input != "depth" else None,
+                                 sample.depth if self.input != "rgb" else None)
         size = (rgb if rgb is not None else depth).shape[:2]
         if min(size) < self.output_size:
             raise InputError(f"'{sample.rgb}' is {size[1]}x{size[0]}: smaller than the "
@@ -197,6 +241,48 @@ class GraspDataset(torch.utils.data.Dataset):
         return torch.stack(inputs), torch.stack(targets), list(rects)
 
 
+def _files(names: list[str]) -> str:
+    """``"a, b, c, ..."``: the first three names of a list, so a warning stays one readable line."""
+    return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+
+
+def label_summary(*datasets: GraspDataset) -> str | None:
+    """One line on what ``datasets`` dropped from their label files, naming the files; None if nothing.
+
+    E.g. ``dropped 3 rectangles with non-finite corners in 2 files: pcd0165cpos.txt,
+    pcd0170cpos.txt``, then the samples skipped because no positive was left.
+    """
+    dropped, files, skipped = Counter(), [], []
+    for dataset in datasets:
+        for name, reasons in dataset.dropped.items():
+            dropped.update(reasons)
+            files.append(name)
+        skipped += dataset.skipped_files
+    parts = []
+    if dropped:
+        reasons = describe_dropped(dropped)
+        what = f"with {next(iter(dropped))}" if len(dropped) == 1 else f"({reasons})"
+        parts.append(f"dropped {dropped.total()} rectangle(s) {what} in {len(files)} file(s): {_files(files)}")
+    if skipped:
+        parts.append(f"skipped {len(skipped)} sample(s) left without a usable positive rectangle: {_files(skipped)}")
+    return "; ".join(parts) or None
+
+
+def check_datasets(*datasets: GraspDataset) -> None:
+    """Before training: read every image once, and warn once about the labels ``datasets`` dropped.
+
+    Reading all images now (into the cache, where training would put them anyway) makes
+    a corrupt file stop the run before its first step, naming the file, rather than
+    part-way through, or never, depending on which samples the epochs happen to draw.
+    """
+    for dataset in datasets:
+        for index in range(len(dataset)):
+            dataset.images(index)
+    summary = label_summary(*datasets)
+    if summary:
+        warnings.warn(summary, stacklevel=2)
+
+
 def _has_object_ids(samples: list[CornellSample]) -> bool:
     return all(s.object_id is not None for s in samples)
 
@@ -236,7 +322,7 @@ def split_samples(samples: list[CornellSample], kind: str = "image", fraction: f
     if len(samples) < 2:
         raise InputError(f"cannot split {len(samples)} sample(s) into train and test")
     rng = np.random.default_rng(seed)
-    n_test = max(1, round(fraction * len(samples)))
+    n_test = min(max(1, round(fraction * len(samples))), len(samples) - 1)  # neither side empty
     if kind == "image":
         return _pick(samples, rng.permutation(len(samples))[:n_test].tolist())
     if not _has_object_ids(samples):

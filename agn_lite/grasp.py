@@ -30,13 +30,19 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import shapely.geometry
 
+from .checks import input_file
 from .errors import InputError
+
+#: No camera image is a million pixels wide: larger coordinates are corrupt labels (and
+#: overflow the geometry: the area of a 1e308-pixel rectangle is infinite).
+MAX_COORDINATE = 1e6
 
 
 def wrap_angle(angle):
@@ -62,6 +68,21 @@ class Grasp:
     quality: float | None = None
 
     def __post_init__(self):
+        # Checked here, so a NaN or a negative width fails where it is made, not later inside shapely.
+        for name in ("x", "y", "angle", "width", "length", "quality"):
+            value = getattr(self, name)
+            if name == "quality" and value is None:
+                continue
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise InputError(f"Grasp {name}: expected a number, got {value!r}") from None
+            if not math.isfinite(value):
+                raise InputError(f"Grasp {name}: expected a finite number, got {value}")
+            setattr(self, name, value)
+        for name in ("width", "length"):
+            if getattr(self, name) <= 0:
+                raise InputError(f"Grasp {name}: expected a number of pixels above 0, got {getattr(self, name):g}")
         self.angle = float(wrap_angle(self.angle))
 
     @property
@@ -79,24 +100,61 @@ class Grasp:
         return GraspRectangle(np.array(corners))
 
 
+def _area(corners: np.ndarray) -> float:
+    """Area of the quadrilateral ``corners`` (the shoelace formula)."""
+    x, y = corners[:, 0], corners[:, 1]
+    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2)
+
+
+def _corner_problem(corners: np.ndarray) -> str | None:
+    """Why (4, 2) ``corners`` cannot be a grasp rectangle, or None. A zero area is allowed here."""
+    if not np.isfinite(corners).all():
+        return "non-finite corners"
+    if np.abs(corners).max() > MAX_COORDINATE:
+        return f"corners beyond {MAX_COORDINATE:g} px"
+    # Going around a convex quadrilateral, every corner turns the same way: the cross
+    # products of consecutive edges share one sign. Crossing edges (corners listed out
+    # of order) mix the signs.
+    edges = np.roll(corners, -1, axis=0) - corners
+    following = np.roll(edges, -1, axis=0)
+    turns = edges[:, 0] * following[:, 1] - edges[:, 1] * following[:, 0]
+    if (turns > 0).any() and (turns < 0).any():
+        return "corners out of order"
+    return None
+
+
+def describe_dropped(dropped: Counter) -> str:
+    """``"2 with non-finite corners, 1 with zero area"`` for a Counter of drop reasons."""
+    return ", ".join(f"{n} with {reason}" for reason, n in dropped.most_common())
+
+
 class GraspRectangle:
     """A grasp as 4 corners, a (4, 2) float array of ``(x, y)`` pixel coordinates.
 
     The edge p0 -> p1 is the gripper opening (see the module docstring). Corners are
     kept exactly as given (hand-labelled Cornell rectangles are not perfectly
-    rectangular); ``center`` is their mean. Introduced in notebook 01.
+    rectangular); ``center`` is their mean. They must be finite and go around a convex
+    quadrilateral, in either direction; otherwise :class:`~agn_lite.errors.InputError`.
+    Introduced in notebook 01.
     """
 
     def __init__(self, corners):
-        corners = np.asarray(corners, dtype=float)
+        try:
+            corners = np.asarray(corners, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"a grasp rectangle needs 4 corners of (x, y) numbers, got {corners!r}") from None
         if corners.shape != (4, 2):
-            raise ValueError(f"a grasp rectangle needs 4 corners of (x, y), got an array of shape {corners.shape}")
+            raise InputError(f"a grasp rectangle needs 4 corners of (x, y), got an array of shape {corners.shape}")
+        problem = _corner_problem(corners)
+        if problem:
+            raise InputError(f"a grasp rectangle needs 4 finite corners in order around it; got {problem}: "
+                             f"{corners.tolist()}")
         self.corners = corners
 
     def __repr__(self) -> str:
-        g = self.to_grasp()
-        return (f"GraspRectangle(center=({g.x:.1f}, {g.y:.1f}), angle={math.degrees(g.angle):.1f} deg, "
-                f"width={g.width:.1f}, length={g.length:.1f})")
+        x, y = self.center
+        return (f"GraspRectangle(center=({x:.1f}, {y:.1f}), angle={math.degrees(self.angle):.1f} deg, "
+                f"width={self.width:.1f}, length={self.length:.1f})")
 
     @property
     def center(self) -> np.ndarray:
@@ -114,6 +172,10 @@ class GraspRectangle:
     @property
     def length(self) -> float:
         return float(np.linalg.norm(self.corners[2] - self.corners[1]))
+
+    @property
+    def area(self) -> float:
+        return _area(self.corners)
 
     def to_grasp(self, quality: float | None = None) -> Grasp:
         x, y = self.center
@@ -139,10 +201,9 @@ class GraspRectangle:
 
 def _parse_number_lines(path: Path, separator: str | None, n_fields: int) -> list[tuple[int, list[float]]]:
     """Read a text file of numeric rows; return ``(line_number, values)`` for non-blank lines."""
+    input_file(path, "label file")
     try:
         text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"label file not found: '{path}'") from None
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(f"cannot read label file '{path}': {e}") from None
     rows = []
@@ -155,7 +216,8 @@ def _parse_number_lines(path: Path, separator: str | None, n_fields: int) -> lis
                 raise ValueError
             values = [float(f) for f in fields]
         except ValueError:
-            raise InputError(f"{path}, line {number}: expected {n_fields} numbers, got {line.strip()!r}") from None
+            shown = line.strip() if len(line.strip()) <= 60 else line.strip()[:60] + "..."
+            raise InputError(f"{path}, line {number}: expected {n_fields} numbers, got {shown!r}") from None
         rows.append((number, values))
     return rows
 
@@ -163,10 +225,12 @@ def _parse_number_lines(path: Path, separator: str | None, n_fields: int) -> lis
 def load_cornell_rectangles(path, return_dropped: bool = False):
     """Read a Cornell ``pcdXXXXcpos.txt`` / ``cneg.txt`` file: 4 lines of ``x y`` per rectangle.
 
-    Rectangles with a non-finite corner (the real files contain ``NaN NaN`` lines) are
-    dropped. By default a warning names the file and the count; with
-    ``return_dropped=True`` the function returns ``(rectangles, n_dropped)`` instead
-    and does not warn. An empty file is an image without such rectangles.
+    Unusable rectangles are dropped: non-finite corners (the real files contain
+    ``NaN NaN`` lines), corners beyond ``MAX_COORDINATE``, corners out of order and a
+    zero area. By default a warning names the file and the counts; with
+    ``return_dropped=True`` the function returns ``(rectangles, dropped)`` instead,
+    ``dropped`` a Counter of the reasons, and does not warn. An empty file is an image
+    without such rectangles.
     A line count that is not a multiple of 4 or non-numeric text raises
     :class:`~agn_lite.errors.InputError` naming the file and line. Introduced in notebook 01.
     """
@@ -175,14 +239,17 @@ def load_cornell_rectangles(path, return_dropped: bool = False):
     if len(rows) % 4:
         raise InputError(f"{path}: {len(rows)} coordinate lines, but a rectangle takes 4 lines of 'x y' "
                          f"(the last rectangle starts at line {rows[len(rows) // 4 * 4][0]})")
-    points = np.array([values for _, values in rows], dtype=float).reshape(-1, 4, 2)
-    finite = np.isfinite(points).all(axis=(1, 2))
-    rectangles = [GraspRectangle(p) for p in points[finite]]
-    dropped = int((~finite).sum())
+    rectangles, dropped = [], Counter()
+    for corners in np.array([values for _, values in rows], dtype=float).reshape(-1, 4, 2):
+        problem = _corner_problem(corners) or ("zero area" if _area(corners) == 0 else None)
+        if problem:
+            dropped[problem] += 1
+        else:
+            rectangles.append(GraspRectangle(corners))
     if return_dropped:
         return rectangles, dropped
     if dropped:
-        warnings.warn(f"{path}: dropped {dropped} rectangle(s) with NaN corners", stacklevel=2)
+        warnings.warn(f"{path}: dropped {dropped.total()} rectangle(s): {describe_dropped(dropped)}", stacklevel=2)
     return rectangles
 
 
@@ -200,6 +267,9 @@ def load_jacquard_grasps(path) -> list[GraspRectangle]:
     """
     path = Path(path)
     rectangles = []
-    for _, (x, y, theta, width, length) in _parse_number_lines(path, ";", 5):
-        rectangles.append(Grasp(x, y, -math.radians(theta), width, length).to_rectangle())
+    for number, (x, y, theta, width, length) in _parse_number_lines(path, ";", 5):
+        try:
+            rectangles.append(Grasp(x, y, -math.radians(theta), width, length).to_rectangle())
+        except InputError as e:
+            raise InputError(f"{path}, line {number}: {e}") from None
     return rectangles

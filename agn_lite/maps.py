@@ -20,9 +20,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from . import checks
 from .grasp import Grasp
 
 WIDTH_SCALE = 150.0  # px: widths are stored as width / WIDTH_SCALE, clipped to [0, 1]
+MIN_WIDTH = 1.0  # px: the narrowest decoded opening (a Grasp needs a width above 0)
 
 
 def polygon_mask(corners, shape) -> np.ndarray:
@@ -107,14 +109,16 @@ def decode(q, cos2, sin2, width, sigma_quality: float = 2.0, sigma_angle: float 
     Quality, cos 2theta and sin 2theta are smoothed with Gaussians before the angle is
     computed as 0.5 * atan2(sin, cos). Smoothing the angle itself would be wrong: an
     average of +89 deg and -89 deg (the same grasp, 2 deg apart) is 0 deg.
-    Width is scaled back by the same ``WIDTH_SCALE`` used by :func:`encode`.
+    Width is scaled back by the same ``WIDTH_SCALE`` used by :func:`encode` and clipped
+    to [``MIN_WIDTH``, ``WIDTH_SCALE``]: the range the targets span (a network can
+    predict a negative width, which is no opening at all).
     Inputs are H x W arrays (numpy, float). Introduced in notebook 02.
     """
     q = _blur(np.asarray(q, np.float32), sigma_quality)
     cos2 = _blur(np.asarray(cos2, np.float32), sigma_angle)
     sin2 = _blur(np.asarray(sin2, np.float32), sigma_angle)
     width_px = _blur(np.asarray(width, np.float32), sigma_width) * np.float32(WIDTH_SCALE)
-    return q, 0.5 * np.arctan2(sin2, cos2), width_px
+    return q, 0.5 * np.arctan2(sin2, cos2), np.clip(width_px, MIN_WIDTH, WIDTH_SCALE)
 
 
 def _plateau_centre(labels: np.ndarray, stats: np.ndarray, k: int) -> tuple[int, int, float]:
@@ -147,8 +151,9 @@ def detect_grasps(q_map, angle_map, width_map, n: int = 1, min_distance: int = 2
     Peaks closer than ``min_distance`` pixels (Euclidean) to a better one are dropped
     (non-maximum suppression). Each grasp takes angle and width from its pixel; the
     network predicts no jaw size, so ``length = length_ratio * width`` (GG-CNN: 1/2).
-    Introduced in notebook 02.
+    ``n`` must be at least 1. Introduced in notebook 02.
     """
+    n = checks.count(n, "n (the number of grasps)")
     q_map = np.asarray(q_map, np.float32)
     size = 2 * min_distance + 1
     local_max = cv2.dilate(q_map, np.ones((size, size), np.uint8), borderType=cv2.BORDER_REPLICATE)

@@ -31,6 +31,9 @@ def _as_rectangle(item) -> GraspRectangle:
 
 
 def _as_list(pred) -> list:
+    """Predictions as a list: ``None`` (no grasp found) is an empty one."""
+    if pred is None:
+        return []
     return list(pred) if isinstance(pred, (list, tuple)) else [pred]
 
 
@@ -39,21 +42,24 @@ def iou(a, b, method: str = "exact") -> float:
 
     ``method="exact"``: polygon areas with shapely. ``method="raster"``: pixels whose
     centre lies inside each polygon, counted on a common integer grid, like the legacy
-    evaluation code. Introduced in notebook 05.
+    evaluation code. A rectangle without area overlaps nothing: IoU 0 with either method.
+    Introduced in notebook 05.
     """
+    if method not in ("exact", "raster"):
+        raise ValueError(f"method must be 'exact' or 'raster', got {method!r}")
     a, b = _as_rectangle(a), _as_rectangle(b)
+    if a.area == 0 or b.area == 0:  # the raster would count the pixels on a degenerate line
+        return 0.0
     if method == "exact":
         pa, pb = a.polygon(), b.polygon()
         union = pa.union(pb).area
         return float(pa.intersection(pb).area / union) if union > 0 else 0.0
-    if method == "raster":
-        corners = np.concatenate([a.corners, b.corners])
-        origin = np.floor(corners.min(axis=0))
-        shape = tuple((np.ceil(corners.max(axis=0) - origin) + 1).astype(int)[::-1])  # (rows, cols)
-        ma, mb = polygon_mask(a.corners - origin, shape), polygon_mask(b.corners - origin, shape)
-        union = np.count_nonzero(ma | mb)
-        return float(np.count_nonzero(ma & mb) / union) if union else 0.0
-    raise ValueError(f"method must be 'exact' or 'raster', got {method!r}")
+    corners = np.concatenate([a.corners, b.corners])
+    origin = np.floor(corners.min(axis=0))
+    shape = tuple((np.ceil(corners.max(axis=0) - origin) + 1).astype(int)[::-1])  # (rows, cols)
+    ma, mb = polygon_mask(a.corners - origin, shape), polygon_mask(b.corners - origin, shape)
+    union = np.count_nonzero(ma | mb)
+    return float(np.count_nonzero(ma & mb) / union) if union else 0.0
 
 
 def angle_difference(a: float, b: float) -> float:

@@ -74,7 +74,7 @@ def test_nan_rectangles_are_dropped_and_counted(tmp_path):
     text = "1 1\n5 1\n5 3\n1 3\nNaN NaN\n2 2\n3 3\n4 4\n"
     path = write(tmp_path, "pcd0002cpos.txt", text)
     rects, dropped = load_cornell_rectangles(path, return_dropped=True)
-    assert len(rects) == 1 and dropped == 1
+    assert len(rects) == 1 and dropped == {"non-finite corners": 1}
     with pytest.warns(UserWarning, match="dropped 1 rectangle"):
         assert len(load_cornell_rectangles(path)) == 1
 

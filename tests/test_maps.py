@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from agn_lite.grasp import Grasp, load_cornell_rectangles
-from agn_lite.maps import WIDTH_SCALE, decode, detect_grasps, draw_maps, encode
+from agn_lite.maps import MIN_WIDTH, WIDTH_SCALE, decode, detect_grasps, draw_maps, encode
 from agn_lite.metrics import angle_difference, is_correct
 
 
@@ -38,7 +38,7 @@ def test_width_encoding_round_trips_through_one_constant():
     encoded = encode(np.zeros_like(widths), np.zeros_like(widths), widths)
     np.testing.assert_allclose(encoded[3], [[0, 0.2, 0.5, 1, 1]])  # clipped at 150 px
     _, _, back = decode(*encoded, sigma_quality=0, sigma_angle=0, sigma_width=0)
-    np.testing.assert_allclose(back, np.minimum(widths, WIDTH_SCALE), rtol=1e-6)
+    np.testing.assert_allclose(back, np.clip(widths, MIN_WIDTH, WIDTH_SCALE), rtol=1e-6)  # no opening below 1 px
 
 
 def test_angle_encoding_is_the_same_for_theta_and_theta_plus_pi():
