@@ -10,24 +10,35 @@ run never leaves a half-written checkpoint behind.
 from __future__ import annotations
 
 import json
+import math
 import os
+import pickle
 import tempfile
+import warnings
+import zipfile
 from pathlib import Path
 
 import torch
 
+from .checks import input_file
 from .errors import InputError
-from .models import build_model
+from .models import INPUT_CHANNELS, MODEL_NAMES, build_model
 
 FORMAT = "agn-lite/1"
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 
 
 def atomic_write(path, write) -> None:
-    """Call ``write(file_object)`` on a temporary file beside ``path``, then rename it into place."""
+    """Call ``write(file_object)`` on a temporary file beside ``path``, then rename it into place.
+
+    A file system error (disk full, no permission) is an :class:`InputError` naming ``path``.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise InputError(f"cannot write '{path}' ({e.strerror})") from None
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
@@ -35,14 +46,31 @@ def atomic_write(path, write) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes files private (0600); give them the usual mode
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise InputError(f"cannot write '{path}' ({e.strerror or e})") from None
         raise
 
 
+def _finite_or_null(value):
+    """``value`` with every NaN or infinite float replaced by None (JSON has no NaN)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_null(v) for v in value]
+    return value
+
+
 def write_json(path, data) -> None:
-    """Write JSON atomically (used for ``history.json`` and reports)."""
-    atomic_write(path, lambda f: f.write(json.dumps(data, indent=2).encode()))
+    """Write JSON atomically (used for ``history.json`` and reports).
+
+    The file is always valid JSON: a diverged run's NaN losses are written as ``null``.
+    """
+    text = json.dumps(_finite_or_null(data), indent=2, allow_nan=False)
+    atomic_write(path, lambda f: f.write(text.encode()))
 
 
 def save_checkpoint(path, model: torch.nn.Module, config: dict, **extra) -> None:
@@ -52,19 +80,55 @@ def save_checkpoint(path, model: torch.nn.Module, config: dict, **extra) -> None
     atomic_write(path, lambda f: torch.save(payload, f))
 
 
-def read_checkpoint(path, map_location="cpu") -> dict:
-    """Load a checkpoint dict safely (``weights_only=True``), with clear errors for wrong files."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"checkpoint not found: '{path}'")
-    try:
-        payload = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as e:  # torch raises many types for a file that is not a checkpoint
-        raise InputError(f"'{path}' is not a readable AGN-lite checkpoint ({type(e).__name__}: "
-                         f"{str(e).splitlines()[0][:120]})") from None
+def _why_unreadable(path: Path, error: Exception) -> str:
+    """Why ``torch.load`` failed on ``path``, in words (torch's own messages are long and technical)."""
+    if isinstance(error, PermissionError):
+        return "it cannot be read (permission denied)"
+    if path.stat().st_size == 0:
+        return "the file is empty"
+    if not zipfile.is_zipfile(path):
+        return "it is not a file written by torch.save (truncated, or another format)"
+    if isinstance(error, pickle.UnpicklingError):
+        return "it holds Python objects, not just tensors and numbers (never loaded: they could run code)"
+    return f"torch cannot read it ({type(error).__name__})"
+
+
+def _problem(payload) -> str | None:
+    """What is missing from a loaded checkpoint dict, or None when it is complete."""
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise InputError(f"'{path}' is not an AGN-lite checkpoint: expected a dict with format {FORMAT!r} "
-                         f"(a state_dict and its config), as written by 'python -m agn_lite train'")
+        return f"expected a dict with format {FORMAT!r}, as written by 'python -m agn_lite train'"
+    config, state = payload.get("config"), payload.get("state_dict")
+    if not isinstance(config, dict):
+        return "it has no config (a dict with at least model and input)"
+    if config.get("model") not in MODEL_NAMES:
+        return f"its config names model {config.get('model')!r}; expected one of {', '.join(MODEL_NAMES)}"
+    if config.get("input") not in INPUT_CHANNELS:
+        return f"its config names input {config.get('input')!r}; expected one of {', '.join(INPUT_CHANNELS)}"
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        return "it has no state_dict (a dict of weight tensors)"
+    return None
+
+
+def read_checkpoint(path, map_location="cpu") -> dict:
+    """Load a checkpoint dict safely (``weights_only=True``), with clear errors for wrong files.
+
+    Raises :class:`InputError` for a missing or unreadable file, a file of another
+    kind, a dict without a usable ``config`` or ``state_dict``, and weights that are
+    not finite (a diverged training run).
+    """
+    path = input_file(path, "checkpoint")
+    try:
+        with warnings.catch_warnings():  # torch warns about pickle protocols before refusing a file
+            warnings.simplefilter("ignore")
+            payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as e:  # torch raises many types for a file that is not a checkpoint
+        raise InputError(f"'{path}' is not a checkpoint of this kit: {_why_unreadable(path, e)}") from None
+    problem = _problem(payload)
+    if problem:
+        raise InputError(f"'{path}' is not a checkpoint of this kit: {problem}")
+    if not all(torch.isfinite(v).all() for v in payload["state_dict"].values() if v.is_floating_point()):
+        raise InputError(f"'{path}' holds non-finite weights (NaN or inf): its training diverged; "
+                         f"use an earlier checkpoint, or train again with a lower --lr")
     return payload
 
 
@@ -81,12 +145,24 @@ def load_model(path, model: str | None = None, input: str | None = None, map_loc
             raise InputError(f"'{path}' holds a {config.get('model')} model for {config.get('input')} input, "
                              f"but {key} {expected!r} was expected")
     net = build_model(config["model"], config["input"])
-    try:
-        net.load_state_dict(payload["state_dict"])
-    except RuntimeError as e:
-        raise InputError(f"'{path}': its weights do not fit a {config['model']} model for {config['input']} "
-                         f"input ({str(e).splitlines()[0][:160]})") from None
+    load_weights(net, payload, path)
     return net.to(map_location).eval(), config
+
+
+def load_weights(net: torch.nn.Module, payload: dict, path) -> None:
+    """Copy a checkpoint's ``state_dict`` into ``net``; an :class:`InputError` names the tensors that do not fit."""
+    expected, found = net.state_dict(), payload["state_dict"]
+    differences = {
+        "missing": [k for k in expected if k not in found],
+        "unexpected": [k for k in found if k not in expected],
+        "of another shape": [k for k in expected if k in found and found[k].shape != expected[k].shape],
+    }
+    summary = "; ".join(f"{len(keys)} {label}, e.g. {keys[0]}" for label, keys in differences.items() if keys)
+    if summary:
+        config = payload["config"]
+        raise InputError(f"'{path}': its weights do not fit a {config['model']} model for {config['input']} "
+                         f"input ({summary})")
+    net.load_state_dict(found)
 
 
 def pretrained_path(model: str = "agn", input: str = "rgb") -> Path:

@@ -34,7 +34,7 @@ def test_user_mistakes_exit_2_with_one_line(capsys, tmp_path, checkpoint):
         (["train", "--data", str(tmp_path / "typo"), "--out", str(tmp_path / "r")], "data folder not found"),
         (["predict", str(tmp_path / "broken.png"), "--checkpoint", str(checkpoint)], "not a valid image"),
         (["predict", str(tmp_path / "missing.png"), "--checkpoint", str(checkpoint)], "image not found"),
-        (["evaluate", "--checkpoint", str(tmp_path / "broken.png")], "not a readable AGN-lite checkpoint"),
+        (["evaluate", "--checkpoint", str(tmp_path / "broken.png")], "not a checkpoint of this kit"),
         (["predict", str(tmp_path / "broken.png"), "--checkpoint", str(checkpoint), "--depth", "d.tiff"],
          "takes rgb input only"),
     ]

@@ -112,10 +112,10 @@ def test_checkpoint_of_another_architecture_is_a_clear_error(tmp_path):
 
 def test_foreign_and_corrupt_files_are_clear_errors(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(InputError, match="not a readable AGN-lite checkpoint"):
+    with pytest.raises(InputError, match="not a checkpoint of this kit"):
         read_checkpoint(tmp_path / "junk.pt")
     torch.save(build_model("agn").state_dict(), tmp_path / "bare.pt")  # a bare state_dict, no config
-    with pytest.raises(InputError, match="not an AGN-lite checkpoint"):
+    with pytest.raises(InputError, match="not a checkpoint of this kit: expected a dict"):
         read_checkpoint(tmp_path / "bare.pt")
     with pytest.raises(InputError, match="not found"):
         read_checkpoint(tmp_path / "missing.pt")
