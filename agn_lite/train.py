@@ -38,12 +38,14 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
-from .checkpoint import read_checkpoint, save_checkpoint, write_json
+from . import checks
+from .checkpoint import load_weights, save_checkpoint, write_json
 from .cornell import find_cornell_samples
-from .data import GraspDataset, split_description, split_samples
+from .data import CROPS, INPUTS, GraspDataset, check_datasets, split_description, split_samples
 from .errors import InputError
 from .evaluate import evaluate_model, grasp_loss
-from .models import build_model, count_parameters
+from .models import MODEL_NAMES, build_model, count_parameters
+from .runs import changed_settings, read_last_checkpoint, repair_history, run_folder
 
 
 @dataclass
@@ -69,11 +71,44 @@ class TrainConfig:
     normalisation: str = "rgb/255 minus image mean; depth minus mean, clipped to [-1, 1]"
     extra: dict = field(default_factory=dict)
 
+    def validate(self) -> "TrainConfig":
+        """Check every setting (not the data folder) before any work; return self.
+
+        Raises :class:`~agn_lite.errors.InputError` naming the first bad setting by its
+        command-line flag and saying what was expected.
+        """
+        choices = {"model": MODEL_NAMES, "input": INPUTS, "split": ("image", "object"), "crop": CROPS,
+                   "schedule": ("cosine", "constant")}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise InputError(f"{_flag(name)}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+        for name in ("epochs", "batches_per_epoch", "batch_size", "output_size"):
+            checks.count(getattr(self, name), _flag(name))
+        checks.count(self.seed, "--seed", minimum=0, maximum=2**32 - 1)  # what every random generator accepts
+        checks.positive(self.lr, "--lr")
+        checks.positive(self.positive_weight, "--positive-weight")
+        checks.between(self.test_fraction, "--test-fraction", 0, 1)
+        checks.between(self.val_fraction, "--val-fraction", 0, 1)
+        if self.max_images is not None:
+            checks.count(self.max_images, "max_images", minimum=3)
+        return self
+
+
+def _flag(name: str) -> str:
+    """The command-line flag of setting ``name``: ``batch_size`` -> ``--batch-size`` (output_size has none)."""
+    return name if name == "output_size" else "--" + name.replace("_", "-")
+
 
 def make_splits(config: TrainConfig):
     """``(train, val, test)`` sample lists, reproducible from the config alone."""
     samples = find_cornell_samples(config.data)[: config.max_images]
+    if len(samples) < 3:
+        raise InputError(f"'{config.data}' holds {len(samples)} sample(s): a run needs at least 3, one each for "
+                         f"training, validation and test")
     trainval, test = split_samples(samples, config.split, config.test_fraction, config.seed)
+    if len(trainval) < 2:
+        raise InputError(f"--test-fraction {config.test_fraction} leaves {len(trainval)} of the {len(samples)} "
+                         f"samples in '{config.data}' for training and validation, which need at least 2")
     train, val = split_samples(trainval, config.split, config.val_fraction, config.seed + 1)
     return train, val, test
 
@@ -136,11 +171,23 @@ def resolve_device(device: str = "auto") -> str:
     return device
 
 
-def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = False, progress: bool = True) -> dict:
+def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = False, progress: bool = True,
+          overwrite: bool = False) -> dict:
     """Train one model; write ``best.pt``, ``last.pt`` and ``history.json`` into ``out_dir``.
 
-    Returns the history dict (also written to ``history.json``). Introduced in notebook 03.
+    The settings are checked first (:meth:`TrainConfig.validate`), then ``out_dir`` is
+    held for the run (:func:`agn_lite.runs.run_folder`): a folder in use by another run,
+    or holding a finished one, is refused unless ``resume`` continues it or
+    ``overwrite`` replaces it. Returns the history dict (also written to
+    ``history.json``). Introduced in notebook 03.
     """
+    config.validate()
+    with run_folder(out_dir, resume=resume, overwrite=overwrite):
+        return _train(config, out_dir, device, resume, progress)
+
+
+def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bool) -> dict:
+    """The training run itself, in a folder :func:`train` holds."""
     out_dir = Path(out_dir)
     device = resolve_device(device)
     rank, world = _setup_distributed(device)
@@ -148,8 +195,9 @@ def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = Fal
         device = f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}"
     torch.manual_seed(config.seed)
     train_samples, val_samples, test_samples = make_splits(config)
-    dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True)
-    val_set = GraspDataset(val_samples, config.output_size, config.input, config.crop)
+    dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True, warn=False)
+    val_set = GraspDataset(val_samples, config.output_size, config.input, config.crop, warn=False)
+    check_datasets(dataset, val_set)  # every image read now, one warning for the run's dropped labels
     model = build_model(config.model, config.input).to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
     saved_config = dataclasses.asdict(config) | {
@@ -161,6 +209,8 @@ def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = Fal
     start = 0
     if resume:
         start, history = _resume(out_dir / "last.pt", saved_config, model, optimiser, device)
+        if rank == 0:  # the writing process: a kill between the last.pt and history.json writes is put right
+            repair_history(out_dir, history)
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     main = rank == 0
     for epoch in range(start, config.epochs):
@@ -230,15 +280,14 @@ _RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr
 def _resume(path: Path, config: dict, model, optimiser, device):
     if not path.is_file():
         raise InputError(f"--resume: no '{path}' to resume from (start without --resume)")
-    payload = read_checkpoint(path, map_location=device)
+    payload = read_last_checkpoint(path, map_location=device)
     old = payload["config"]
     # A constant learning rate lets a finished run be extended; a cosine schedule depends on the total.
     keys = _RESUME_KEYS + (("epochs",) if config.get("schedule") == "cosine" else ())
-    changed = [k for k in keys if old.get(k) != config.get(k)]
+    changed = changed_settings(old, config, keys)
     if changed:
-        raise InputError(f"--resume: '{path}' was trained with different settings ("
-                         + ", ".join(f"{k}: {old.get(k)!r} -> {config.get(k)!r}" for k in changed) + ")")
-    model.load_state_dict(payload["state_dict"])
+        raise InputError(f"--resume: '{path}' was trained with different settings (" + ", ".join(changed) + ")")
+    load_weights(model, payload, path)
     optimiser.load_state_dict(payload["optimizer"])
     history = json.loads(payload["history"])
     history["config"]["epochs"] = config["epochs"]  # resuming may extend a run

@@ -1,0 +1,170 @@
+"""Run folders: one training run per ``--out`` folder, nothing lost, nothing mixed.
+
+:func:`train <agn_lite.train.train>` holds its folder with :func:`run_folder` for the
+whole run:
+
+* **A lock.** ``train.lock`` names the holder (pid, host, start time). A second run on
+  the same folder refuses, naming it. A lock left by a killed run (its process is gone)
+  is taken over, so ``kill -9`` then ``--resume`` just works.
+* **No silent replacement.** A folder that already holds a run (``best.pt``,
+  ``last.pt`` or ``history.json``) is refused unless the run is resumed (``--resume``)
+  or explicitly replaced (``--overwrite``).
+* **No leftovers.** Temporary files of an interrupted atomic write are removed, and a
+  run that stops before writing anything leaves no new empty folder behind.
+
+On resume, :func:`read_last_checkpoint` checks that ``last.pt`` really can continue a
+run, and :func:`changed_settings` compares the old and new settings.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import socket
+import time
+from pathlib import Path
+
+from .checkpoint import read_checkpoint, write_json
+from .checks import output_dir
+from .errors import InputError
+
+RUN_FILES = ("best.pt", "last.pt", "history.json")
+LOCK_NAME = "train.lock"
+
+
+@contextlib.contextmanager
+def run_folder(out_dir, resume: bool = False, overwrite: bool = False):
+    """Hold ``out_dir`` for one training run (see the module docstring); yields it as a Path.
+
+    Raises :class:`~agn_lite.errors.InputError` before any work when the folder cannot
+    be written, is held by another run, or holds a run that is neither resumed nor
+    overwritten. Under ``torchrun`` only rank 0, the process that writes, holds it.
+    """
+    out_dir = Path(out_dir)
+    if resume and overwrite:
+        raise InputError("--resume continues the run in --out and --overwrite replaces it: pass only one of them")
+    if int(os.environ.get("RANK", "0")) != 0:
+        yield out_dir
+        return
+    output_dir(out_dir, "--out")
+    created = [p for p in (out_dir, *out_dir.parents) if not p.exists()]  # deepest first
+    try:
+        with _lock(out_dir, LOCK_NAME):
+            for name in RUN_FILES:  # what an atomic write killed half-way left behind
+                for tmp in out_dir.glob(f".{name}.*.tmp"):
+                    tmp.unlink(missing_ok=True)
+            existing = [name for name in RUN_FILES if (out_dir / name).exists()]
+            if existing and not resume:
+                if not overwrite:
+                    raise InputError(f"--out '{out_dir}' already holds a training run ({', '.join(existing)}): "
+                                     f"continue it with --resume, replace it with --overwrite, or choose another --out")
+                for name in existing:
+                    (out_dir / name).unlink()
+            yield out_dir
+    finally:
+        for folder in created:
+            with contextlib.suppress(OSError):  # not empty: the run wrote something, keep it
+                folder.rmdir()
+
+
+@contextlib.contextmanager
+def _lock(folder: Path, name: str):
+    """Make ``folder`` and hold lock file ``folder/name``, naming this process, for the duration of the block."""
+    path = folder / name
+    holder = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+    for attempt in (1, 2):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)  # atomic: exactly one run wins
+            break
+        except FileExistsError:
+            other = _read_holder(path)
+            if attempt == 1 and _is_dead(other):
+                # Left by a killed run. (Two runs taking over one stale lock in the same
+                # instant could both succeed: rare enough not to need more machinery.)
+                path.unlink(missing_ok=True)
+                continue
+            who = (f"pid {other['pid']} on {other['host']}, started {other['started']}" if other
+                   else "holder unknown")
+            raise InputError(f"--out '{folder}' is in use by another training run ({who}): wait for it to end "
+                             f"or choose another --out (if no such run is alive, delete '{path}')") from None
+        except OSError as e:
+            raise InputError(f"--out '{folder}': cannot write in it ({e.strerror})") from None
+    with os.fdopen(fd, "w") as f:
+        json.dump(holder, f)
+    try:
+        yield
+    finally:
+        path.unlink(missing_ok=True)
+
+
+def _read_holder(path: Path) -> dict | None:
+    """The holder a lock file names, or None if it cannot be read (e.g. still being written)."""
+    try:
+        holder = json.loads(path.read_text())
+        return holder if isinstance(holder, dict) and {"pid", "host", "started"} <= holder.keys() else None
+    except (OSError, ValueError):
+        return None
+
+
+def _is_dead(holder: dict | None) -> bool:
+    """True when ``holder`` is a process of this machine that no longer runs.
+
+    Only on POSIX, where signal 0 asks "does this pid exist?" (on Windows ``os.kill``
+    would end the process instead), and only for this host: another machine's
+    processes cannot be seen from here.
+    """
+    if holder is None or os.name != "posix" or holder["host"] != socket.gethostname():
+        return False
+    try:
+        os.kill(int(holder["pid"]), 0)
+    except ProcessLookupError:
+        return True
+    except (OSError, TypeError, ValueError):  # PermissionError: alive, but another user's
+        pass
+    return False
+
+
+def read_last_checkpoint(path, map_location="cpu") -> dict:
+    """Load ``last.pt`` for ``--resume``: a checkpoint with its epoch, optimiser state and history.
+
+    A ``best.pt`` (weights only) or a shipped checkpoint copied in its place is refused
+    with an :class:`~agn_lite.errors.InputError` that says so.
+    """
+    payload = read_checkpoint(path, map_location)
+    history = payload.get("history")
+    try:
+        ok = (isinstance(payload.get("epoch"), int) and isinstance(payload.get("optimizer"), dict)
+              and isinstance(json.loads(history), dict))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError(f"--resume: '{path}' holds weights but no epoch, optimiser state and history (a best.pt?): "
+                         f"only the last.pt that train writes can be resumed")
+    return payload
+
+
+def repair_history(out_dir, history: dict) -> None:
+    """Rewrite ``out_dir/history.json`` from ``history`` (the copy saved in ``last.pt``) unless it already matches.
+
+    ``last.pt`` is written first, ``history.json`` second: a run killed between the two
+    leaves the history one epoch short, and this puts it right on ``--resume``.
+    """
+    path = Path(out_dir) / "history.json"
+    try:
+        if json.loads(path.read_text()) == history:
+            return
+    except (OSError, ValueError):  # missing or half-written: rewrite it
+        pass
+    write_json(path, history)
+
+
+def changed_settings(old: dict, new: dict, keys) -> list[str]:
+    """``"key: old -> new"`` for each of ``keys`` whose value differs; data folders are compared as resolved paths."""
+    def same(key):
+        if key == "data" and old.get(key) and new.get(key):
+            return Path(old[key]).resolve() == Path(new[key]).resolve()
+        return old.get(key) == new.get(key)
+
+    return [f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in keys if not same(k)]
