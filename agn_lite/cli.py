@@ -1,7 +1,9 @@
 """The command line: ``python -m agn_lite <command>`` (see ``--help``).
 
-Every user mistake (a wrong path, a corrupt image, a checkpoint of the wrong kind)
-is reported on one line with exit status 2, never as a traceback.
+Every user mistake (a wrong path, a corrupt image, a checkpoint of the wrong kind, a
+bad option value) is reported on one line with exit status 2, never as a traceback,
+and before any work starts where it can be checked up front. Warnings are one line
+each, too.
 """
 
 from __future__ import annotations
@@ -9,9 +11,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
+from pathlib import Path
 
+from . import checks
 from .errors import InputError
 from .metrics import JACCARDS
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")  # what predict --out can write
 
 
 def _synth(args):
@@ -31,14 +38,17 @@ def _data_dir(path):
 
 
 def _train(args):
-    from .train import TrainConfig, train
+    from .train import TrainConfig, resolve_device, train
 
-    config = TrainConfig(data=_data_dir(args.data), model=args.model, input=args.input, epochs=args.epochs,
+    resolve_device(args.device)
+    config = TrainConfig(data=args.data, model=args.model, input=args.input, epochs=args.epochs,
                          batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size, lr=args.lr,
                          seed=args.seed, split=args.split, test_fraction=args.test_fraction,
                          val_fraction=args.val_fraction, crop=args.crop,
                          positive_weight=args.positive_weight, schedule=args.schedule)
-    history = train(config, args.out, device=args.device, resume=args.resume)
+    config.validate()  # before the synthetic set may be generated
+    config.data = _data_dir(args.data)
+    history = train(config, args.out, device=args.device, resume=args.resume, overwrite=args.overwrite)
     if history.get("best_epoch"):
         best = history["epochs"][history["best_epoch"] - 1]
         print(f"best epoch {best['epoch']}: validation accuracy {best['val_accuracy']:.3f}; "
@@ -52,18 +62,29 @@ def _evaluate(args):
     from .evaluate import evaluate_model
     from .train import held_out_samples, resolve_device
 
+    for jaccard in args.jaccard:
+        checks.between(jaccard, "--jaccard", 0, 1)
+    checks.between(args.angle, "--angle", 0, 90, inclusive=True)
     model, config = load_model(args.checkpoint, map_location=resolve_device(args.device))
     data = _data_dir(args.data)
-    if args.subset == "test":
+    trained_on = config.get("data")  # None in checkpoints that do not record it
+    same = trained_on is None or Path(data).resolve() == Path(trained_on).resolve()
+    subset = args.subset or ("test" if same else "all")  # another folder has no test split of this run
+    if subset == "test":
         samples = held_out_samples(config, data)
-        split = f"test split of the checkpoint's run ({config.get('split_description', config.get('split'))})"
+        split = (f"test split of the checkpoint's run ({config.get('split_description', config.get('split'))})"
+                 if trained_on is not None and same else
+                 f"split of {data} made with the checkpoint's split settings, not its run's test split "
+                 f"({'it does not record its training data' if same else f'it was trained on {trained_on}'})")
     else:
         samples = find_cornell_samples(data)
-        split = f"all {len(samples)} samples in {data}"
+        split = f"all {len(samples)} samples in {data}" + (
+            "" if trained_on is None else " (the checkpoint's training images included)" if same
+            else f" (the checkpoint was trained on {trained_on})")
     dataset = GraspDataset(samples, config.get("output_size", 224), config["input"], args.crop)
     result = evaluate_model(model, dataset, jaccards=args.jaccard, angle_tol_deg=args.angle)
     summary = {"model": config["model"], "input": config["input"], "checkpoint": str(args.checkpoint),
-               "data": data, "subset": args.subset, "split": split, "crop": args.crop,
+               "data": data, "trained_on": trained_on, "subset": subset, "split": split, "crop": args.crop,
                "n_images": result["n_images"], "accuracy": result["accuracy"],
                "point_accuracy": result["point_accuracy"], "mean_iou": result["mean_iou"],
                "angle_tol_deg": args.angle}
@@ -79,11 +100,17 @@ def _evaluate(args):
 
 
 def _predict(args):
-    from .checkpoint import pretrained_path
-    from .cornell import load_depth, load_rgb
+    import cv2
+
+    from .checkpoint import atomic_write, pretrained_path
+    from .cornell import load_images
     from .inference import GraspDetector
     from .plotting import draw_grasps
 
+    checks.count(args.n, "--n")
+    if args.out:  # never over an input, never over an existing file unless asked
+        checks.output_file(args.out, "--out", inputs=(args.image, args.depth), overwrite=args.overwrite,
+                           suffixes=IMAGE_SUFFIXES)
     checkpoint = args.checkpoint or pretrained_path("agn", "rgb")
     detector = GraspDetector.from_checkpoint(checkpoint)
     if detector.input != "rgb" and not args.depth:
@@ -91,16 +118,16 @@ def _predict(args):
     if detector.input == "rgb" and args.depth:
         raise InputError(f"'{checkpoint}' takes rgb input only, but --depth was given: "
                          f"use a depth or rgbd checkpoint, or leave out --depth")
-    rgb = load_rgb(args.image) if detector.input != "depth" else None
-    depth = load_depth(args.depth) if args.depth else None
+    rgb, depth = load_images(args.image if detector.input != "depth" else None, args.depth)
     grasps = detector(rgb, depth, n=args.n)
     if args.out:
-        import cv2
-
         canvas = rgb if rgb is not None else cv2.cvtColor(cv2.normalize(depth, None, 0, 255, cv2.NORM_MINMAX)
                                                           .astype("uint8"), cv2.COLOR_GRAY2RGB)
-        if not cv2.imwrite(args.out, cv2.cvtColor(draw_grasps(canvas, grasps), cv2.COLOR_RGB2BGR)):
-            raise InputError(f"cannot write '{args.out}' (check the folder exists and the extension, e.g. .png)")
+        encoded, image = cv2.imencode(Path(args.out).suffix.lower(),
+                                      cv2.cvtColor(draw_grasps(canvas, grasps), cv2.COLOR_RGB2BGR))
+        if not encoded:
+            raise InputError(f"--out '{args.out}': OpenCV cannot write this image format (use .png)")
+        atomic_write(args.out, lambda f: f.write(image.tobytes()))
     rows = [{"x": g.x, "y": g.y, "angle_deg": round(g.angle * 180 / 3.141592653589793, 2), "width": g.width,
              "length": g.length, "quality": g.quality} for g in grasps]
     if args.json:
@@ -117,14 +144,20 @@ def _predict(args):
 
 def _bench(args):
     from .bench import benchmark, format_benchmark
+    from .train import resolve_device
 
+    checks.count(args.runs, "--runs")
+    resolve_device(args.device)
     result = benchmark(device=args.device, runs=args.runs)
     print(json.dumps(result) if args.json else format_benchmark(result))
 
 
 def _reproduce(args):
     from .reproduce import reproduce
+    from .train import resolve_device
 
+    resolve_device(args.device)
+    checks.output_dir(args.out, "--out")
     report = reproduce(data=args.data, quick=args.quick, out_dir=args.out, device=args.device)
     print(f"report written to {report}")
 
@@ -135,8 +168,15 @@ def _doctor(args):
     doctor()
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are :class:`InputError` s: one line, like every other mistake."""
+
+    def error(self, message):
+        raise InputError(f"{message} (see '{self.prog} --help')")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m agn_lite", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="python -m agn_lite", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("synth", help="generate the synthetic Cornell-format dataset")
@@ -164,13 +204,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="weight of the pixels inside a grasp in the loss (1 = plain MSE)")
     p.add_argument("--schedule", choices=["cosine", "constant"], default="cosine", help="learning-rate schedule")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("evaluate", help="rectangle-metric accuracy of a checkpoint")
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--data", help="Cornell-format folder (default: the synthetic set)")
-    p.add_argument("--subset", choices=["test", "all"], default="test",
-                   help="test: the checkpoint run's held-out test split; all: every sample in --data")
+    p.add_argument("--subset", choices=["test", "all"],
+                   help="test: the checkpoint run's held-out test split; all: every sample in --data "
+                        "(default: test on the checkpoint's own data, all on other data)")
     p.add_argument("--jaccard", type=float, nargs="+", default=list(JACCARDS))
     p.add_argument("--angle", type=float, default=30.0, help="angle tolerance in degrees")
     p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
@@ -183,7 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", help="depth TIFF, for depth or RGB-D checkpoints")
     p.add_argument("--checkpoint", help="default: the shipped AGN (RGB) weights")
     p.add_argument("--n", type=int, default=1, help="how many grasps")
-    p.add_argument("--out", help="write the image with the grasps drawn (PNG)")
+    p.add_argument("--out", help="write the image with the grasps drawn (.png, .jpg, ...)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file (never an input)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_predict)
 
@@ -205,15 +248,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Print a warning as one line, without the Python source line the default shows."""
+    print(f"warning: {message}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        args.run(args)
-    except InputError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("\ninterrupted (checkpoints written so far are complete; 'train --resume' continues)",
-              file=sys.stderr)
-        return 130
+    with warnings.catch_warnings():  # restores the default display afterwards (tests call main())
+        warnings.showwarning = _show_warning
+        try:
+            args = build_parser().parse_args(argv)
+            args.run(args)
+        except InputError as e:
+            print(f"error: {e}".replace("\n", " "), file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("\ninterrupted (checkpoints written so far are complete; 'train --resume' continues)",
+                  file=sys.stderr)
+            return 130
     return 0

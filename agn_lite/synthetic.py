@@ -75,6 +75,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from . import checks
 from .errors import InputError
 from .grasp import Grasp, GraspRectangle, save_cornell_rectangles
 
@@ -1181,10 +1182,9 @@ def generate_dataset(out_dir, n: int = DEFAULT_N, seed: int = 0, progress: bool 
     """
     from tqdm.auto import tqdm
 
-    n, seed = int(n), int(seed)
-    if n < 1:
-        raise InputError(f"the number of synthetic images must be at least 1, got {n}")
-    out = Path(out_dir)
+    n = checks.count(n, "--n (the number of synthetic images)")
+    seed = checks.count(seed, "--seed", minimum=0, maximum=2**32 - 1)
+    out = checks.output_dir(out_dir, "--out")  # before any old file is removed
     out.mkdir(parents=True, exist_ok=True)
     old = sorted(out.glob("pcd*"))
     if old:
