@@ -20,7 +20,7 @@ from .errors import InputError
 def count(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:
     """``value`` as an int, if it is a whole number from ``minimum`` to ``maximum`` (inclusive)."""
     expected = f"a whole number >= {minimum}" if maximum is None else f"a whole number from {minimum} to {maximum}"
-    # bool is an int in Python, but True epochs is a mistake
+    # bool is an int in Python, but epochs=True is a mistake
     if not isinstance(value, numbers.Integral) or isinstance(value, bool):
         raise InputError(f"{name}: expected {expected}, got {value!r}")
     if value < minimum or (maximum is not None and value > maximum):
@@ -52,9 +52,16 @@ def between(value, name: str, low: float, high: float, inclusive: bool = False) 
     return value
 
 
+def _as_path(path, name: str) -> Path:
+    """``path`` as a Path; an empty string is a mistake (``Path("")`` would be the current folder)."""
+    if isinstance(path, str) and not path.strip():
+        raise InputError(f"{name}: expected a path, got an empty string")
+    return Path(path)
+
+
 def input_file(path, what: str) -> Path:
     """``path`` as a Path, if it is an existing file; ``what`` names it in the error ("image", ...)."""
-    path = Path(path)
+    path = _as_path(path, what)
     if path.is_dir():
         raise InputError(f"{what} '{path}' is a folder, not a file")
     if not path.is_file():
@@ -68,7 +75,7 @@ def output_dir(path, name: str) -> Path:
     Creates nothing: the nearest existing folder on the way is probed with a nameless
     temporary file. Returns ``path`` as a Path.
     """
-    path = Path(path)
+    path = _as_path(path, name)
     _writable(path, name, path)
     return path
 
@@ -89,7 +96,7 @@ def _writable(folder: Path, name: str, given: Path) -> None:
 def output_file(path, name: str, inputs=(), overwrite: bool = False, suffixes=None) -> Path:
     """Check that file ``path`` can be written: not one of ``inputs``, not existing unless ``overwrite``,
     ending in one of ``suffixes`` (when given), in a folder that exists or can be made. Returns a Path."""
-    path = Path(path)
+    path = _as_path(path, name)
     if path.is_dir():
         raise InputError(f"{name} '{path}' is a folder: expected a file name")
     if suffixes is not None and path.suffix.lower() not in suffixes:

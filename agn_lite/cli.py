@@ -168,6 +168,13 @@ def _doctor(args):
     doctor()
 
 
+def _text(value: str) -> str:
+    """The argparse type of paths and names: any text but an empty one (an empty --out is the current folder)."""
+    if not value.strip():
+        raise argparse.ArgumentTypeError("expected a path or a name, got an empty string")
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose mistakes are :class:`InputError` s: one line, like every other mistake."""
 
@@ -180,24 +187,25 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("synth", help="generate the synthetic Cornell-format dataset")
-    p.add_argument("--out", required=True)
+    p.add_argument("--out", type=_text, required=True)
     p.add_argument("--n", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(run=_synth)
 
     p = sub.add_parser("train", help="train AGN, FCN or GG-CNN")
-    p.add_argument("--data", help="Cornell-format folder (default: the synthetic set, generated if missing)")
+    p.add_argument("--data", type=_text,
+                   help="Cornell-format folder (default: the synthetic set, generated if missing)")
     p.add_argument("--model", choices=["agn", "fcn", "ggcnn"], default="agn")
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--batches-per-epoch", type=int, default=50, help="an epoch = this many augmented batches")
-    p.add_argument("--out", required=True, help="run folder for best.pt, last.pt and history.json")
+    p.add_argument("--out", type=_text, required=True, help="run folder for best.pt, last.pt and history.json")
     p.add_argument("--input", choices=["rgb", "depth", "rgbd"], default="rgb")
     p.add_argument("--split", choices=["image", "object"], default="image")
     p.add_argument("--test-fraction", type=float, default=0.1, help="held out for 'evaluate', never trained on")
     p.add_argument("--val-fraction", type=float, default=0.1, help="of the rest, for choosing best.pt")
     p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    p.add_argument("--device", type=_text, default="auto", help="auto, cpu or cuda")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--positive-weight", type=float, default=10.0,
@@ -208,39 +216,40 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_train)
 
     p = sub.add_parser("evaluate", help="rectangle-metric accuracy of a checkpoint")
-    p.add_argument("--checkpoint", required=True)
-    p.add_argument("--data", help="Cornell-format folder (default: the synthetic set)")
+    p.add_argument("--checkpoint", type=_text, required=True)
+    p.add_argument("--data", type=_text, help="Cornell-format folder (default: the synthetic set)")
     p.add_argument("--subset", choices=["test", "all"],
                    help="test: the checkpoint run's held-out test split; all: every sample in --data "
                         "(default: test on the checkpoint's own data, all on other data)")
     p.add_argument("--jaccard", type=float, nargs="+", default=list(JACCARDS))
     p.add_argument("--angle", type=float, default=30.0, help="angle tolerance in degrees")
     p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
-    p.add_argument("--device", default="auto")
+    p.add_argument("--device", type=_text, default="auto")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_evaluate)
 
     p = sub.add_parser("predict", help="best grasp(s) on any image")
-    p.add_argument("image")
-    p.add_argument("--depth", help="depth TIFF, for depth or RGB-D checkpoints")
-    p.add_argument("--checkpoint", help="default: the shipped AGN (RGB) weights")
+    p.add_argument("image", type=_text)
+    p.add_argument("--depth", type=_text, help="depth TIFF, for depth or RGB-D checkpoints")
+    p.add_argument("--checkpoint", type=_text, help="default: the shipped AGN (RGB) weights")
     p.add_argument("--n", type=int, default=1, help="how many grasps")
-    p.add_argument("--out", help="write the image with the grasps drawn (.png, .jpg, ...)")
+    p.add_argument("--out", type=_text, help="write the image with the grasps drawn (.png, .jpg, ...)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file (never an input)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_predict)
 
     p = sub.add_parser("bench", help="time AGN, FCN and GG-CNN: forward, post-processing, end-to-end")
-    p.add_argument("--device", default="auto")
+    p.add_argument("--device", type=_text, default="auto")
     p.add_argument("--runs", type=int, default=200)
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_bench)
 
     p = sub.add_parser("reproduce", help="the main job: train, evaluate and benchmark; write a report")
-    p.add_argument("--data", help="Cornell-format folder (default: the synthetic set, generated if missing)")
+    p.add_argument("--data", type=_text,
+                   help="Cornell-format folder (default: the synthetic set, generated if missing)")
     p.add_argument("--quick", action="store_true", help="a 2-minute version")
-    p.add_argument("--out", default="runs/reproduce")
-    p.add_argument("--device", default="auto")
+    p.add_argument("--out", type=_text, default="runs/reproduce")
+    p.add_argument("--device", type=_text, default="auto")
     p.set_defaults(run=_reproduce)
 
     p = sub.add_parser("doctor", help="print the versions that matter for widgets and what to do")

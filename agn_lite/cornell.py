@@ -134,8 +134,14 @@ def _object_table(folder: Path) -> dict[str, str]:
     table = folder / "objects.csv"
     if not table.is_file():
         return {}
-    with table.open(newline="") as f:
-        return {row["id"]: row["object"] for row in csv.DictReader(f)}
+    try:
+        with table.open(newline="") as f:
+            reader = csv.DictReader(f)
+            if not {"id", "object"} <= set(reader.fieldnames or ()):
+                raise InputError(f"'{table}': expected the header line 'id,object', got {reader.fieldnames}")
+            return {row["id"]: row["object"] for row in reader}
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise InputError(f"cannot read '{table}': {e}") from None
 
 
 def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]:

@@ -13,7 +13,8 @@ whole run:
   run that stops before writing anything leaves no new empty folder behind.
 
 On resume, :func:`read_last_checkpoint` checks that ``last.pt`` really can continue a
-run, and :func:`changed_settings` compares the old and new settings.
+run, :func:`changed_settings` compares the old and new settings, and
+:func:`repair_history` rewrites ``history.json`` from the copy inside ``last.pt``.
 """
 
 from __future__ import annotations

@@ -75,6 +75,7 @@ def world(tmp_path_factory) -> Path:
         (w / "corrupt" / name).write_bytes(b"")
     for label in _samples(w / "badlabel", 4).glob("*cpos.txt"):
         label.write_text("1 1\n5 1\n5 3\n1 3\n7 7\n")
+    (_samples(w / "badobjects", 4) / "objects.csv").write_text("image,name\n0100,mug\n")
     train(TrainConfig(data=str(data), **API_TINY), w / "run", progress=False)
     (w / "bestonly").mkdir()
     shutil.copy(w / "run" / "best.pt", w / "bestonly" / "last.pt")
@@ -130,6 +131,7 @@ CLI_CASES = [
     ("synth-n-negative", ["synth", "--out", "new", "--n", "-4"], ["--n", "got -4"]),
     ("synth-n-text", ["synth", "--out", "new", "--n", "two"], ["--n", "invalid int"]),
     ("synth-seed-negative", ["synth", "--out", "new", "--seed", "-1"], ["--seed", "from 0"]),
+    ("synth-out-empty", ["synth", "--out", "", "--n", "1"], ["--out", "empty string"]),
     ("synth-foreign-folder", ["synth", "--out", "data", "--n", "1"], ["data", "did not write"]),
     ("train-epochs-0", [*TRAIN, "--out", "new", "--epochs", "0"], ["--epochs", "whole number >= 1"]),
     ("train-epochs-negative", [*TRAIN, "--out", "new", "--epochs", "-3"], ["--epochs", "got -3"]),
@@ -148,6 +150,7 @@ CLI_CASES = [
     ("train-model-unknown", [*TRAIN, "--out", "new", "--model", "resnet"], ["--model", "invalid choice"]),
     ("train-device-unknown", [*TRAIN, "--out", "new", "--device", "tpu"], ["--device", "tpu"]),
     ("train-no-out", TRAIN, ["--out", "required"]),
+    ("train-out-empty", [*TRAIN, "--out", " "], ["--out", "empty string"]),
     ("train-out-file", [*TRAIN, "--out", "notes.txt"], ["--out", "notes.txt", "is a file"]),
     ("train-out-under-file", [*TRAIN, "--out", "notes.txt/run"], ["--out", "cannot be made"]),
     ("train-existing-run", [*TRAIN, "--out", "run"], ["--out", "already holds a training run", "--resume"]),
@@ -156,6 +159,9 @@ CLI_CASES = [
     ("train-resume-changed", [*TRAIN, "--out", "run", "--resume", "--lr", "0.01"], ["--resume", "lr: 0.001 -> 0.01"]),
     ("train-resume-and-overwrite", [*TRAIN, "--out", "run", "--resume", "--overwrite"], ["--resume", "--overwrite"]),
     ("train-data-missing", ["train", "--data", "nowhere", *TINY, "--out", "new"], ["data folder not found", "nowhere"]),
+    ("train-data-empty-string", ["train", "--data", "", *TINY, "--out", "new"], ["--data", "empty string"]),
+    ("train-data-bad-objects-csv", ["train", "--data", "badobjects", *TINY, "--out", "new"],
+     ["badobjects/objects.csv", "id,object"]),
     ("train-data-file", ["train", "--data", "notes.txt", *TINY, "--out", "new"], ["notes.txt", "is a file"]),
     ("train-data-empty", ["train", "--data", "empty", *TINY, "--out", "new"], ["no Cornell-format samples", "empty"]),
     ("train-data-two", ["train", "--data", "two", *TINY, "--out", "new"], ["two", "at least 3"]),
@@ -191,6 +197,8 @@ CLI_CASES = [
     ("predict-empty", ["predict", "empty.png", "--checkpoint", "fcn.pt"], ["empty.png", "empty"]),
     ("predict-truncated", ["predict", "trunc.png", "--checkpoint", "fcn.pt"], ["trunc.png", "not a valid image"]),
     ("predict-garbage", ["predict", "garbage.png", "--checkpoint", "fcn.pt"], ["garbage.png", "not a valid image"]),
+    ("predict-empty-path", ["predict", "", "--checkpoint", "fcn.pt"], ["image", "empty string"]),
+    ("predict-out-empty", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", ""], ["--out", "empty string"]),
     ("predict-missing", ["predict", "missing.png", "--checkpoint", "fcn.pt"], ["image not found", "missing.png"]),
     ("predict-folder", ["predict", "data", "--checkpoint", "fcn.pt"], ["image", "data", "is a folder"]),
     ("predict-out-is-input", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "img.png"],
@@ -273,6 +281,7 @@ API_CASES = [
     ("load-nan-weights", lambda w: load_model(w / "nan.pt"), ["non-finite weights"]),
     ("detector-garbage", lambda w: GraspDetector.from_checkpoint(w / "garbage.pt"), ["garbage.pt"]),
     ("synth-out-file", lambda w: generate_dataset(w / "notes.txt", n=1, progress=False), ["is a file"]),
+    ("synth-out-empty", lambda w: generate_dataset("", n=1, progress=False), ["--out", "empty string"]),
     ("synth-seed", lambda w: generate_dataset(w / "new", n=1, seed=-1, progress=False), ["--seed"]),
     ("labels-folder", lambda w: load_cornell_rectangles(w / "data"), ["label file", "is a folder"]),
     ("jacquard-zero-width", _jacquard_zero_width, ["jacquard_grasps.txt, line 1", "width"]),
