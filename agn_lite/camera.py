@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
 from .grasp import Grasp, GraspRectangle, wrap_angle
 
 
@@ -92,7 +93,7 @@ def camera_to_robot(point, T) -> np.ndarray:
     """Move camera-frame point(s) ``(..., 3)`` into the robot frame: ``R @ p + t`` with ``T = [[R, t], [0, 1]]``."""
     T = np.asarray(T, dtype=float)
     if T.shape != (4, 4):
-        raise ValueError(f"T must be a 4x4 homogeneous transform, got shape {T.shape}")
+        raise InputError(f"T must be a 4x4 homogeneous transform, got shape {T.shape}")
     p = np.asarray(point, dtype=float)
     return p @ T[:3, :3].T + T[:3, 3]
 
@@ -101,17 +102,18 @@ def depth_at(depth_image, x: float, y: float, radius: int = 2) -> float:
     """The depth (m) under pixel ``(x, y)``: the median of the ``(2 radius + 1)``-square around it.
 
     The median ignores a stray noisy pixel; non-finite or non-positive pixels (sensor
-    holes) are left out, and a window without any valid pixel raises ``ValueError``.
+    holes) are left out, and a window without any valid pixel raises
+    :class:`~agn_lite.errors.InputError`.
     """
     depth_image = np.asarray(depth_image, dtype=float)
     row, col = int(round(y)), int(round(x))
     height, width = depth_image.shape[:2]
     if not (0 <= row < height and 0 <= col < width):
-        raise ValueError(f"pixel ({x:.1f}, {y:.1f}) is outside the {width}x{height} depth image")
+        raise InputError(f"pixel ({x:.1f}, {y:.1f}) is outside the {width}x{height} depth image")
     window = depth_image[max(row - radius, 0):row + radius + 1, max(col - radius, 0):col + radius + 1]
     valid = window[np.isfinite(window) & (window > 0)]
     if valid.size == 0:
-        raise ValueError(f"no valid depth around pixel ({x:.1f}, {y:.1f})")
+        raise InputError(f"no valid depth around pixel ({x:.1f}, {y:.1f})")
     return float(np.median(valid))
 
 

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from . import checks
+from .errors import InputError
 from .grasp import Grasp
 
 WIDTH_SCALE = 150.0  # px: widths are stored as width / WIDTH_SCALE, clipped to [0, 1]
@@ -60,7 +61,7 @@ def draw_maps(rectangles, shape, shrink: float = 1 / 3, quality: str = "binary")
     Returns three float32 arrays of ``shape[:2]``. Introduced in notebook 02.
     """
     if quality not in ("binary", "gaussian"):
-        raise ValueError(f"quality must be 'binary' or 'gaussian', got {quality!r}")
+        raise InputError(f"quality must be 'binary' or 'gaussian', got {quality!r}")
     height, width = shape[:2]
     q_map = np.zeros((height, width), np.float32)
     angle_map = np.zeros_like(q_map)

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from .errors import InputError
 from .grasp import Grasp, GraspRectangle, wrap_angle
 from .maps import polygon_mask
 
@@ -46,7 +47,7 @@ def iou(a, b, method: str = "exact") -> float:
     Introduced in notebook 05.
     """
     if method not in ("exact", "raster"):
-        raise ValueError(f"method must be 'exact' or 'raster', got {method!r}")
+        raise InputError(f"method must be 'exact' or 'raster', got {method!r}")
     a, b = _as_rectangle(a), _as_rectangle(b)
     if a.area == 0 or b.area == 0:  # the raster would count the pixels on a degenerate line
         return 0.0
@@ -113,9 +114,9 @@ def accuracy(predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float
     threshold. Introduced in notebook 05.
     """
     if len(predictions) != len(ground_truths):
-        raise ValueError(f"{len(predictions)} predictions for {len(ground_truths)} images")
+        raise InputError(f"{len(predictions)} predictions for {len(ground_truths)} images")
     if not predictions:
-        raise ValueError("accuracy of an empty set of images is undefined")
+        raise InputError("accuracy of an empty set of images is undefined")
     bests = np.array([best_iou(p, g, angle_tol_deg, method) for p, g in zip(predictions, ground_truths)])
     return {float(j): float(np.mean(bests > j)) for j in jaccards}
 
@@ -133,5 +134,5 @@ def point_correct(pred, ground_truths, max_distance: float = 20.0) -> bool:
 def point_accuracy(predictions, ground_truths, max_distance: float = 20.0) -> float:
     """Fraction of images that pass :func:`point_correct`."""
     if not predictions:
-        raise ValueError("accuracy of an empty set of images is undefined")
+        raise InputError("accuracy of an empty set of images is undefined")
     return float(np.mean([point_correct(p, g, max_distance) for p, g in zip(predictions, ground_truths)]))
