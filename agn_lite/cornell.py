@@ -62,14 +62,24 @@ def _read_image(path, flags) -> np.ndarray:
         raise InputError(f"cannot read '{path}' ({e.strerror})") from None
     if data.size == 0:
         raise InputError(f"cannot decode '{path}': the file is empty (0 bytes)")
-    try:
-        with _quiet_decoders():
-            image = cv2.imdecode(data, flags)
-    except cv2.error:
-        image = None
+    image, as_is = _decode(data, flags), None
+    if image is None and flags != cv2.IMREAD_UNCHANGED:
+        as_is = _decode(data, cv2.IMREAD_UNCHANGED)  # an image after all, just not a colour one?
+    if as_is is not None:
+        raise InputError(f"'{path}' is not an 8-bit colour image: it holds {as_is.dtype} values of shape "
+                         f"{as_is.shape} (a depth image where an RGB one was expected?)")
     if image is None:
         raise InputError(f"cannot decode '{path}': not a valid image file (corrupt or wrong format)")
     return image
+
+
+def _decode(data: np.ndarray, flags) -> np.ndarray | None:
+    """``cv2.imdecode``, quietly: ``None`` for data that is not an image of that kind."""
+    try:
+        with _quiet_decoders():
+            return cv2.imdecode(data, flags)
+    except cv2.error:
+        return None
 
 
 def load_rgb(path) -> np.ndarray:

@@ -329,7 +329,8 @@ def split_samples(samples: list[CornellSample], kind: str = "image", fraction: f
         return _pick(samples, range(len(samples) - n_test, len(samples)))
     groups = _shuffled_objects(samples, rng)
     if len(groups) < 2:
-        raise InputError("an object-wise split needs at least two objects")
+        raise InputError(f"an object-wise split (--split object) needs at least two objects; these "
+                         f"{len(samples)} samples show one (objects.csv)")
     test: list[int] = []
     for group in groups[:-1]:  # the last object always stays in train
         if len(test) >= n_test:

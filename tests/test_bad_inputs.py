@@ -76,6 +76,8 @@ def world(tmp_path_factory) -> Path:
     for label in _samples(w / "badlabel", 4).glob("*cpos.txt"):
         label.write_text("1 1\n5 1\n5 3\n1 3\n7 7\n")
     (_samples(w / "badobjects", 4) / "objects.csv").write_text("image,name\n0100,mug\n")
+    (_samples(w / "oneobject", 4) / "objects.csv").write_text("id,object\n" + "".join(
+        f"{100 + i:04d},mug\n" for i in range(4)))
     train(TrainConfig(data=str(data), **API_TINY), w / "run", progress=False)
     (w / "bestonly").mkdir()
     shutil.copy(w / "run" / "best.pt", w / "bestonly" / "last.pt")
@@ -162,6 +164,8 @@ CLI_CASES = [
     ("train-data-empty-string", ["train", "--data", "", *TINY, "--out", "new"], ["--data", "empty string"]),
     ("train-data-bad-objects-csv", ["train", "--data", "badobjects", *TINY, "--out", "new"],
      ["badobjects/objects.csv", "id,object"]),
+    ("train-one-object", [*TRAIN, "--out", "new", "--split", "object", "--data", "oneobject"],
+     ["--split object", "two objects"]),
     ("train-data-file", ["train", "--data", "notes.txt", *TINY, "--out", "new"], ["notes.txt", "is a file"]),
     ("train-data-empty", ["train", "--data", "empty", *TINY, "--out", "new"], ["no Cornell-format samples", "empty"]),
     ("train-data-two", ["train", "--data", "two", *TINY, "--out", "new"], ["two", "at least 3"]),
@@ -222,6 +226,8 @@ CLI_CASES = [
     ("predict-rgbd-no-depth", ["predict", "img.png", "--checkpoint", "rgbd.pt"], ["rgbd.pt", "--depth"]),
     ("predict-depth-not-float", ["predict", "img.png", "--checkpoint", "rgbd.pt", "--depth", "img.png"],
      ["img.png", "single-channel float32"]),
+    ("predict-depth-as-image", ["predict", "depth.tiff", "--checkpoint", "fcn.pt"],
+     ["depth.tiff", "not an 8-bit colour image", "float32"]),
     ("predict-depth-for-rgb", ["predict", "img.png", "--checkpoint", "fcn.pt", "--depth", "depth.tiff"],
      ["fcn.pt", "rgb input only"]),
     ("bench-runs-0", ["bench", "--runs", "0"], ["--runs", ">= 1"]),
