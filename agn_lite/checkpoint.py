@@ -75,7 +75,7 @@ def write_json(path, data) -> None:
 
 def save_checkpoint(path, model: torch.nn.Module, config: dict, **extra) -> None:
     """Save ``model``'s weights and ``config`` (at least ``model`` and ``input``) atomically."""
-    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}  # plain layout on disk
     payload = {"format": FORMAT, "config": dict(config), "state_dict": state, **extra}
     atomic_write(path, lambda f: torch.save(payload, f))
 

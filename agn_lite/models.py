@@ -72,23 +72,43 @@ class AttentionGate(nn.Module):
     feature (the tensor that gets gated); g is the gating signal from the coarser
     decoder level. *g* is the one resampled: bilinearly to f's h×w, before W_g (the gate
     does it when the sizes differ). W_x is a 1×1 conv without bias, W_g and ψ are 1×1
-    convs with bias (ψ's bias is b_ψ). Set ``enabled = False`` to switch the gate off
-    (α := 1): it then returns ``(f, ones)``.
+    convs with bias (ψ's bias is b_ψ).
+
+    ``mode`` switches the gate for experiments (notebook 04): ``"attend"`` (trained
+    behaviour), ``"ones"`` (α := 1, the gate switched off; ``enabled = False`` is the
+    same) or ``"mean"`` (α := its own mean over the image: the same overall scaling of
+    f, with no "where" left in it -- the fair ablation, since a trained gate's α
+    averages well below 1 and α := 1 also rescales the features).
     """
+
+    MODES = ("attend", "ones", "mean")
 
     def __init__(self, skip_channels, gate_channels, inter_channels):
         super().__init__()
         self.W_x = Conv1x1(skip_channels, inter_channels, bias=False)
         self.W_g = Conv1x1(gate_channels, inter_channels)
         self.psi = Conv1x1(inter_channels, 1)
-        self.enabled = True
+        self.mode = "attend"
+
+    @property
+    def enabled(self) -> bool:
+        """False when the gate is switched off (``mode == "ones"``)."""
+        return self.mode != "ones"
+
+    @enabled.setter
+    def enabled(self, value: bool) -> None:
+        self.mode = "attend" if value else "ones"
 
     def forward(self, f, g):
-        if not self.enabled:
+        if self.mode not in self.MODES:
+            raise InputError(f"gate mode must be one of {', '.join(self.MODES)}; got {self.mode!r}")
+        if self.mode == "ones":
             return f, f.new_ones(f.shape[0], 1, *f.shape[-2:])
         if g.shape[-2:] != f.shape[-2:]:
             g = _up(g, f.shape[-2:])
         alpha = torch.sigmoid(self.psi(F.relu(self.W_g(g) + self.W_x(f))))
+        if self.mode == "mean":
+            alpha = alpha.mean(dim=(2, 3), keepdim=True).expand_as(alpha)
         return f * alpha, alpha
 
 
@@ -104,7 +124,8 @@ class AGN(nn.Module):
     See the module docstring for the layer diagram. Input sides must be divisible by
     ``stride`` (8). ``model(x)`` returns N×4×H×W maps; ``model(x, return_attention=True)``
     returns ``(maps, alphas)`` with alphas ``[α2 (H/4×W/4), α1 (H/2×W/2)]``, coarse to
-    fine. Parameters: 7,470 (rgb), 7,326 (depth), 7,542 (rgbd); with
+    fine. ``upsample=False`` returns the maps before the last, parameter-free bilinear
+    upsampling, at H/2×W/2 (training uses them: 4× fewer pixels for the loss). Parameters: 7,470 (rgb), 7,326 (depth), 7,542 (rgbd); with
     ``attention=False`` (= :class:`FCN`) 178 fewer: 7,292 / 7,148 / 7,364.
     Each 3×3 conv is followed by BatchNorm (its running statistics are used in eval
     mode, so batch 1 at inference is fine) and ReLU.
@@ -146,7 +167,7 @@ class AGN(nn.Module):
         alphas.append(alpha)
         return f
 
-    def forward(self, x, return_attention=False):
+    def forward(self, x, return_attention=False, upsample=True):
         self._check(x)
         alphas = []
         f1 = self.enc1(x)
@@ -156,7 +177,9 @@ class AGN(nn.Module):
         g1 = _up(d2, f1.shape[-2:])
         d1 = self.dec1(torch.cat([g1, self._skip(self.gate1, f1, g1, alphas)], 1))
         # A 1×1 conv commutes with bilinear upsampling, so apply it first on 4× fewer pixels.
-        maps = _up(self.head(d1), x.shape[-2:])
+        maps = self.head(d1)
+        if upsample:  # training skips it: the loss compares the H/2 maps (see loss.py)
+            maps = _up(maps, x.shape[-2:])
         return (maps, alphas) if return_attention else maps
 
 
@@ -195,7 +218,7 @@ class GGCNN(nn.Module):
         # Four separate heads, as published (same count as one 2×2 conv with 4 outputs).
         self.heads = nn.ModuleList(nn.Conv2d(32, 1, 2) for _ in range(4))
 
-    def forward(self, x, return_attention=False):
+    def forward(self, x, return_attention=False, upsample=True):  # upsample: AGN's option; GG-CNN is full-size
         if x.dim() != 4 or x.shape[1] != self.in_channels:
             raise InputError(f"GGCNN({self.input!r}) expects N×{self.in_channels}×H×W input, "
                              f"got shape {tuple(x.shape)}")

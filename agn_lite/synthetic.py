@@ -10,7 +10,7 @@ and everything that works on this set works on a real Cornell download (see
 What a scene looks like (imitating Cornell's rig, seen obliquely from above):
 
 * a light, slightly textured board with faint marks, a white panel at the back, carpet
-  and some clutter at the image borders, soft uneven lighting and sensor noise; the rig
+  and some clutter at the image borders, soft uneven lighting and a slight camera blur; the rig
   stays put for :data:`SESSION_LENGTH` consecutive images, then moves a little;
 * one household object somewhere in the central region, in any rotation, with
   shading from its height profile, a little texture, a soft shadow and, for tall
@@ -41,7 +41,7 @@ narrower than the part, a rectangle off the object, an opening too wide for the 
 
 Depth is a table plane (about 1.1 m away, tilted as in the real files) minus the
 object's height, with sensor noise and a few small NaN / 0 holes (``load_depth`` fills
-them), stored as float32 metres quantised to 1/4096 m.
+them), stored as float32 metres quantised to 1/512 m (about 2 mm, like a Kinect at 1 m).
 
 File layout of ``generate_dataset(out_dir)`` (ids start at 0100, like Cornell)::
 
@@ -84,7 +84,7 @@ from .grasp import Grasp, GraspRectangle, save_cornell_rectangles
 #: split, on 500 images 82% -- the 7k-parameter net needs the variety.
 DEFAULT_N = 500
 #: Bump when the generator's output changes, so stale default sets are regenerated.
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 IMAGE_WIDTH, IMAGE_HEIGHT = 640, 480
 FIRST_ID = 100
 #: The gripper's maximum opening in pixels: positives' openings never exceed it
@@ -98,10 +98,13 @@ MARKER_NAME = "synthetic.json"
 FAMILIES = ("long", "box", "round", "ring", "angled")
 ENV_VAR = "AGN_LITE_DATA"
 
-_DEPTH_STEP = 1.0 / 4096  # depth quantisation (m): exact in float32, compresses well
+_DEPTH_STEP = 1.0 / 512  # depth quantisation (m): exact in float32, compresses well
+# Lossless: deflate after TIFF's horizontal-difference predictor (measured 1.4x smaller than deflate alone
+# on these quantised depths). OpenCV, tifffile (imageio) and Pillow read it as is; the floating-point
+# predictor is smaller still, but tifffile then needs the extra 'imagecodecs' package.
 _TIFF_PARAMS = [cv2.IMWRITE_TIFF_COMPRESSION, cv2.IMWRITE_TIFF_COMPRESSION_ADOBE_DEFLATE,
-                cv2.IMWRITE_TIFF_COMPRESSION_LEVEL, 3]
-_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+                cv2.IMWRITE_TIFF_PREDICTOR, cv2.IMWRITE_TIFF_PREDICTOR_HORIZONTAL]
+_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 6]
 
 
 # --- random streams ---------------------------------------------------------------------
@@ -1078,16 +1081,16 @@ def render_scene(index: int, seed: int = 0) -> Scene:
     a = layer.alpha[..., None]
     background[y0:y0 + hh, x0:x0 + ww] = crop * (1 - a) + colour * a
 
-    # camera: a little blur and noise, 8 bits
+    # camera: a little blur, 8 bits. No pixel noise: it would double the files' size (measured) and the
+    # network does not need it to learn from these scenes.
     image = cv2.GaussianBlur(background, (0, 0), 0.9)
-    image += _noise_window(seed, index // SESSION_LENGTH, rng, "rgb")
     rgb = cv2.convertScaleAbs(image, alpha=255.0)  # rounds and saturates to 0..255
 
     height = np.zeros((IMAGE_HEIGHT, IMAGE_WIDTH), np.float32)
     height[y0:y0 + hh, x0:x0 + ww] = layer.height
     visible = np.zeros_like(height)
     visible[y0:y0 + hh, x0:x0 + ww] = layer.visible
-    depth = depth - cv2.GaussianBlur(visible, (0, 0), 0.8) + _noise_window(seed, index // SESSION_LENGTH, rng, "depth")
+    depth = depth - cv2.GaussianBlur(visible, (0, 0), 0.8) + _depth_noise(seed, index // SESSION_LENGTH, rng)
     depth = _sensor_depth(depth, visible, (x0, y0, ww, hh), positives, rng)
     return Scene(rgb, depth, positives, negatives, spec["name"], height, table)
 
@@ -1096,21 +1099,19 @@ _NOISE_PAD = 64
 
 
 @functools.lru_cache(maxsize=2)
-def _noise_fields(seed: int, session: int):
-    """Sensor noise for a session, a little larger than an image (read-only): each image
+def _noise_field(seed: int, session: int) -> np.ndarray:
+    """Depth sensor noise for a session, a little larger than an image (read-only): each image
     takes a window at a random offset, which is as good as fresh noise and much cheaper."""
     rng = _rng(seed, _RIG_STREAM, session, 1)
-    size = (IMAGE_HEIGHT + _NOISE_PAD, IMAGE_WIDTH + _NOISE_PAD)
-    rgb = np.float32(0.008) * rng.standard_normal(size + (3,), dtype=np.float32)
-    depth = np.float32(0.0008) * rng.standard_normal(size, dtype=np.float32)
-    rgb.setflags(write=False)
-    depth.setflags(write=False)
-    return {"rgb": rgb, "depth": depth}
+    noise = np.float32(0.0004) * rng.standard_normal((IMAGE_HEIGHT + _NOISE_PAD, IMAGE_WIDTH + _NOISE_PAD),
+                                                     dtype=np.float32)
+    noise.setflags(write=False)
+    return noise
 
 
-def _noise_window(seed, session, rng, kind) -> np.ndarray:
+def _depth_noise(seed, session, rng) -> np.ndarray:
     oy, ox = (int(v) for v in rng.integers(0, _NOISE_PAD, 2))
-    return _noise_fields(seed, session)[kind][oy:oy + IMAGE_HEIGHT, ox:ox + IMAGE_WIDTH]
+    return _noise_field(seed, session)[oy:oy + IMAGE_HEIGHT, ox:ox + IMAGE_WIDTH]
 
 
 def _sensor_depth(depth, height, box, positives, rng) -> np.ndarray:

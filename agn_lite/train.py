@@ -39,11 +39,12 @@ import torch.distributed as dist
 from tqdm.auto import tqdm
 
 from . import checks
-from .checkpoint import load_weights, save_checkpoint, write_json
+from .checkpoint import load_model, load_weights, save_checkpoint, write_json
 from .cornell import find_cornell_samples
 from .data import CROPS, INPUTS, GraspDataset, check_datasets, split_description, split_samples
 from .errors import InputError
-from .evaluate import evaluate_model, grasp_loss
+from .evaluate import evaluate_model
+from .loss import attention_loss, grasp_loss
 from .models import MODEL_NAMES, build_model, count_parameters
 from .runs import changed_settings, read_last_checkpoint, repair_history, run_folder
 
@@ -59,7 +60,8 @@ class TrainConfig:
     batches_per_epoch: int = 50
     batch_size: int = 8
     lr: float = 1e-3
-    seed: int = 0
+    seed: int = 0  # initialisation, augmentation and batch order
+    split_seed: int = 0  # which images are test / validation: the same for every ``seed``
     split: str = "image"
     test_fraction: float = 0.1
     val_fraction: float = 0.1
@@ -67,6 +69,8 @@ class TrainConfig:
     crop: str = "gt_centre"
     positive_weight: float = 10.0  # see evaluate.grasp_loss; 1 = plain MSE
     schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, or "constant"
+    attention_loss: float = 0.0  # the kit's extension: weight of loss.attention_loss (0 = the paper's AGN)
+    init: str | None = None  # start from this checkpoint's weights (fine-tuning), not from random ones
     max_images: int | None = None  # use only the first N samples (quick runs)
     normalisation: str = "rgb/255 minus image mean; depth minus mean, clipped to [-1, 1]"
     extra: dict = field(default_factory=dict)
@@ -100,16 +104,24 @@ def _flag(name: str) -> str:
 
 
 def make_splits(config: TrainConfig):
-    """``(train, val, test)`` sample lists, reproducible from the config alone."""
+    """``(train, val, test)`` sample lists, reproducible from the config alone.
+
+    They depend on ``split_seed``, never on ``seed``: runs that differ only in their
+    seed are scored on the same held-out images. ``test_fraction=0`` holds out no test
+    images (e.g. to train on a whole small real set; evaluate on other data).
+    """
     samples = find_cornell_samples(config.data)[: config.max_images]
     if len(samples) < 3:
         raise InputError(f"'{config.data}' holds {len(samples)} sample(s): a run needs at least 3, one each for "
                          f"training, validation and test")
-    trainval, test = split_samples(samples, config.split, config.test_fraction, config.seed)
+    if config.test_fraction == 0:
+        trainval, test = samples, []
+    else:
+        trainval, test = split_samples(samples, config.split, config.test_fraction, config.split_seed)
     if len(trainval) < 2:
         raise InputError(f"--test-fraction {config.test_fraction} leaves {len(trainval)} of the {len(samples)} "
                          f"samples in '{config.data}' for training and validation, which need at least 2")
-    train, val = split_samples(trainval, config.split, config.val_fraction, config.seed + 1)
+    train, val = split_samples(trainval, config.split, config.val_fraction, config.split_seed + 1)
     return train, val, test
 
 
@@ -117,9 +129,12 @@ def held_out_samples(config: dict, data) -> list:
     """The test split of the run a checkpoint's ``config`` describes, rebuilt on ``data``.
 
     Used by ``evaluate --subset test`` and the notebooks: only the split settings matter.
+    Checkpoints from before ``split_seed`` existed split with their ``seed``.
     """
-    keys = ("seed", "split", "test_fraction", "val_fraction", "max_images")
-    return make_splits(TrainConfig(data=str(data), **{k: config[k] for k in keys if k in config}))[2]
+    keys = ("split", "test_fraction", "val_fraction", "max_images")
+    settings = {k: config[k] for k in keys if k in config}
+    settings["split_seed"] = config.get("split_seed", config.get("seed", 0))
+    return make_splits(TrainConfig(data=str(data), **settings))[2]
 
 
 def epoch_indices(n_samples: int, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1) -> list[int]:
@@ -171,6 +186,39 @@ def resolve_device(device: str = "auto") -> str:
     return device
 
 
+def initial_weights(model: torch.nn.Module, config: TrainConfig) -> None:
+    """Load ``config.init``'s weights into ``model`` (fine-tuning); the checkpoint must fit the model."""
+    if config.init:
+        model.load_state_dict(load_model(config.init, model=config.model, input=config.input)[0].state_dict())
+
+
+def epoch_loader(dataset: GraspDataset, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1):
+    """The batches of one epoch: ``batches_per_epoch`` batches of freshly augmented crops."""
+    # Augmentation is seeded per epoch too, so a resumed run repeats the same crops.
+    dataset.rng = np.random.default_rng([config.seed, epoch, rank, 1])
+    return torch.utils.data.DataLoader(
+        torch.utils.data.Subset(dataset, epoch_indices(len(dataset), config, epoch, rank, world)),
+        batch_size=config.batch_size, num_workers=0, collate_fn=GraspDataset.collate)
+
+
+def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, config: TrainConfig) -> float:
+    """One optimisation step on one batch; returns the loss.
+
+    The loss compares the maps before the network's last (parameter-free) upsampling
+    with the targets averaged to that grid: the same signal as at full size, on 4x fewer
+    pixels (see :mod:`agn_lite.loss`).
+    """
+    inputs = inputs.contiguous(memory_format=torch.channels_last)  # measured faster for thin convs on a CPU
+    output, alphas = net(inputs, return_attention=True, upsample=False)
+    loss = grasp_loss(output, targets, config.positive_weight)
+    if config.attention_loss:
+        loss = loss + config.attention_loss * attention_loss(alphas, targets[:, :1])
+    optimiser.zero_grad(set_to_none=True)
+    loss.backward()
+    optimiser.step()
+    return loss.item()
+
+
 def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = False, progress: bool = True,
           overwrite: bool = False) -> dict:
     """Train one model; write ``best.pt``, ``last.pt`` and ``history.json`` into ``out_dir``.
@@ -198,7 +246,9 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
     dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True, warn=False)
     val_set = GraspDataset(val_samples, config.output_size, config.input, config.crop, warn=False)
     check_datasets(dataset, val_set)  # every image read now, one warning for the run's dropped labels
-    model = build_model(config.model, config.input).to(device)
+    model = build_model(config.model, config.input)
+    initial_weights(model, config)
+    model = model.to(device, memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
     saved_config = dataclasses.asdict(config) | {
         "parameters": count_parameters(model),
@@ -214,22 +264,14 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     main = rank == 0
     for epoch in range(start, config.epochs):
-        # Augmentation is seeded per epoch too, so a resumed run repeats the same crops.
-        dataset.rng = np.random.default_rng([config.seed, epoch, rank, 1])
-        loader = torch.utils.data.DataLoader(
-            torch.utils.data.Subset(dataset, epoch_indices(len(dataset), config, epoch, rank, world)),
-            batch_size=config.batch_size, num_workers=0, collate_fn=GraspDataset.collate)
         net.train()
         losses = []
-        bar = tqdm(loader, desc=f"epoch {epoch + 1}/{config.epochs}", leave=False, disable=not (progress and main))
+        bar = tqdm(epoch_loader(dataset, config, epoch, rank, world), desc=f"epoch {epoch + 1}/{config.epochs}",
+                   leave=False, disable=not (progress and main))
         for step, (inputs, targets, _) in enumerate(bar, start=epoch * config.batches_per_epoch):
             for group in optimiser.param_groups:  # set from the step number, so a resumed run matches
                 group["lr"] = config.lr * _lr_factor(config, step / (config.epochs * config.batches_per_epoch))
-            loss = grasp_loss(net(inputs.to(device)), targets.to(device), config.positive_weight)
-            optimiser.zero_grad()
-            loss.backward()
-            optimiser.step()
-            losses.append(loss.item())
+            losses.append(training_step(net, optimiser, inputs.to(device), targets.to(device), config))
             bar.set_postfix(loss=f"{np.mean(losses):.4f}")
         if world > 1:
             _average_buffers(model, world)
@@ -272,9 +314,9 @@ def _better(a: dict, b: dict) -> bool:
     return (a["val_accuracy"], -a["val_loss"]) > (b["val_accuracy"], -b["val_loss"])
 
 
-_RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr", "seed", "split", "positive_weight",
-                "schedule",
-                "test_fraction", "val_fraction", "output_size", "crop", "max_images")
+_RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr", "seed", "split_seed", "split",
+                "positive_weight", "schedule", "attention_loss", "init", "test_fraction", "val_fraction",
+                "output_size", "crop", "max_images")
 
 
 def _resume(path: Path, config: dict, model, optimiser, device):
