@@ -61,8 +61,11 @@ def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, i
     if input in ("rgb", "rgbd"):
         if rgb is None:
             raise InputError(f"input={input!r} needs an RGB image")
-        image = _rgb_array(rgb).astype(np.float32) / 255.0
-        channels.append((image - image.mean()).transpose(2, 0, 1))
+        # channels first while still 8-bit (cheap), then one float pass: this runs for every training crop
+        image = np.ascontiguousarray(_rgb_array(rgb).transpose(2, 0, 1), dtype=np.float32)
+        image *= np.float32(1 / 255)
+        image -= image.mean()
+        channels.append(image)
     if input in ("depth", "rgbd"):
         if depth is None:
             raise InputError(f"input={input!r} needs a depth image (pcdXXXXd.tiff)")
@@ -71,7 +74,7 @@ def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, i
     if len(channels) == 2 and channels[0].shape[1:] != channels[1].shape[1:]:
         (_, h, w), (_, hd, wd) = channels[0].shape, channels[1].shape
         raise InputError(f"the RGB image is {w}x{h} but the depth image is {wd}x{hd}: they must have the same size")
-    return np.ascontiguousarray(np.concatenate(channels), dtype=np.float32)
+    return channels[0] if len(channels) == 1 else np.concatenate(channels)
 
 
 def _rgb_array(rgb) -> np.ndarray:
@@ -138,7 +141,9 @@ class GraspDataset(torch.utils.data.Dataset):
     """Cornell-format samples (real or synthetic) as ``(input, targets, rectangles)``.
 
     * ``input``: float32 tensor C x S x S from :func:`preprocess` (S = ``output_size``).
-    * ``targets``: float32 tensor 4 x S x S -- quality, cos 2theta, sin 2theta, width / 150.
+    * ``targets``: float32 tensor 4 x S x S -- quality, cos 2theta, sin 2theta, width / 150;
+      with ``target_stride`` k > 1, 4 x S/k x S/k, drawn on a k times coarser grid
+      (training compares the network's maps before its last upsampling with them).
     * ``rectangles``: float32 tensor K x 4 x 2, the positive rectangles in crop pixels.
 
     Label files are read once, here. Unusable rectangles are dropped (see
@@ -153,14 +158,17 @@ class GraspDataset(torch.utils.data.Dataset):
 
     def __init__(self, samples: list[CornellSample], output_size: int = 224, input: str = "rgb",
                  crop: str = "gt_centre", augment: bool | Augmentation = False, cache: bool = True,
-                 seed: int | None = None, warn: bool = True):
+                 seed: int | None = None, warn: bool = True, target_stride: int = 1):
         if input not in INPUTS:
             raise InputError(f"input must be one of {', '.join(INPUTS)}; got {input!r}")
         if crop not in CROPS:
             raise InputError(f"crop must be one of {', '.join(CROPS)}; got {crop!r}")
         if not samples:
             raise InputError("the dataset has no samples")
+        if output_size % target_stride:
+            raise InputError(f"the crop size {output_size} is not a multiple of the target stride {target_stride}")
         self.output_size, self.input, self.crop, self.cache = output_size, input, crop, cache
+        self.target_stride = target_stride
         self.augmentation = Augmentation() if augment is True else (augment or None)
         self.rng = np.random.default_rng(seed)
         self.samples, self.rectangles, self.dropped, self.skipped_files = [], [], {}, []
@@ -229,10 +237,19 @@ class GraspDataset(torch.utils.data.Dataset):
         rgb = cv2.warpAffine(rgb, matrix, **warp) if rgb is not None else None
         depth = cv2.warpAffine(depth, matrix, **warp) if depth is not None else None
         rects = [GraspRectangle(c).transformed(matrix) for c in self.rectangles[index]]
-        targets = encode(*draw_maps(rects, size))
         corners = np.stack([r.corners for r in rects]).astype(np.float32)
-        return (torch.from_numpy(preprocess(rgb, depth, self.input)), torch.from_numpy(targets),
+        return (torch.from_numpy(preprocess(rgb, depth, self.input)), torch.from_numpy(self.targets(rects)),
                 torch.from_numpy(corners))
+
+    def targets(self, rectangles) -> np.ndarray:
+        """The 4 target maps of ``rectangles`` (in crop pixels), ``target_stride`` times coarser than the crop."""
+        k, size = self.target_stride, self.output_size // self.target_stride
+        if k == 1:
+            return encode(*draw_maps(rectangles, (size, size)))
+        # Crop pixel x lies at (x + 0.5) / k - 0.5 on the coarse grid; widths stay in crop pixels.
+        to_grid = np.array([[1 / k, 0, 0.5 / k - 0.5], [0, 1 / k, 0.5 / k - 0.5]])
+        quality, angle, width = draw_maps([r.transformed(to_grid) for r in rectangles], (size, size))
+        return encode(quality, angle, width * k)
 
     @staticmethod
     def collate(batch):

@@ -100,10 +100,13 @@ class Grasp:
         return GraspRectangle(np.array(corners))
 
 
+_NEXT = [1, 2, 3, 0]  # the corner after each corner
+
+
 def _area(corners: np.ndarray) -> float:
     """Area of the quadrilateral ``corners`` (the shoelace formula)."""
     x, y = corners[:, 0], corners[:, 1]
-    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2)
+    return float(abs(np.dot(x, y[_NEXT]) - np.dot(y, x[_NEXT])) / 2)
 
 
 def _corner_problem(corners: np.ndarray) -> str | None:
@@ -115,8 +118,8 @@ def _corner_problem(corners: np.ndarray) -> str | None:
     # Going around a convex quadrilateral, every corner turns the same way: the cross
     # products of consecutive edges share one sign. Crossing edges (corners listed out
     # of order) mix the signs.
-    edges = np.roll(corners, -1, axis=0) - corners
-    following = np.roll(edges, -1, axis=0)
+    edges = corners[_NEXT] - corners  # (indexing, not np.roll: this runs for every rectangle of every crop)
+    following = edges[_NEXT]
     turns = edges[:, 0] * following[:, 1] - edges[:, 1] * following[:, 0]
     if (turns > 0).any() and (turns < 0).any():
         return "corners out of order"

@@ -41,8 +41,8 @@ def polygon_mask(corners, shape) -> np.ndarray:
     x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 1, (shape[1], shape[0]))
     if x0 >= x1 or y0 >= y1:
         return mask
-    ys, xs = np.mgrid[y0:y1, x0:x1]
-    edges = np.roll(corners, -1, axis=0) - corners
+    ys, xs = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]  # broadcast to the box's grid
+    edges = corners[[1, 2, 3, 0]] - corners
     cross = (edges[:, 0, None, None] * (ys - corners[:, 1, None, None])
              - edges[:, 1, None, None] * (xs - corners[:, 0, None, None]))
     mask[y0:y1, x0:x1] = (cross >= 0).all(axis=0) | (cross <= 0).all(axis=0)
@@ -70,7 +70,8 @@ def draw_maps(rectangles, shape, shrink: float = 1 / 3, quality: str = "binary")
         ys, xs = np.mgrid[0:height, 0:width].astype(np.float32)
     for rectangle in rectangles:
         grasp = rectangle.to_grasp()
-        inside = polygon_mask(rectangle.scaled_width(shrink).corners, shape)
+        centre_part = Grasp(grasp.x, grasp.y, grasp.angle, grasp.width * shrink, grasp.length)  # = scaled_width
+        inside = polygon_mask(centre_part.to_rectangle().corners, shape)
         if quality == "binary":
             q_map[inside] = 1.0
         else:
