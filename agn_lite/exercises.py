@@ -222,22 +222,22 @@ def check_width_encoding(answer) -> Verdict:
 
 
 def check_gate_parameters(answer) -> Verdict:
-    """Notebook 03: the number of learnable parameters of AGN's ``gate2`` (f: 8 channels, g: 16, 4 intermediate)."""
-    hint = ("W_x is a 1x1 conv 8 -> 4 without bias, W_g a 1x1 conv 16 -> 4 with bias, psi a 1x1 conv 4 -> 1 "
+    """Notebook 03: the number of learnable parameters of AGN's ``gate2`` (f: 24 channels, g: 32, 8 intermediate)."""
+    hint = ("W_x is a 1x1 conv 24 -> 8 without bias, W_g a 1x1 conv 32 -> 8 with bias, psi a 1x1 conv 8 -> 1 "
             "with bias. A 1x1 conv cin -> cout has cin * cout weights (+ cout biases).")
     if _is_unfinished(answer):
         return _unfinished(hint)
     value = _number(answer)
     if value is None:
         return _report(False, f"expected a whole number, got {answer!r}. {hint}")
-    if value == 105:
-        return _report(True, "8*4 (W_x) + 16*4 + 4 (W_g) + 4*1 + 1 (psi) = 105 parameters.")
-    known = {109: "you gave W_x a bias; in the paper's gate W_x has none (W_g's bias covers both).",
-             100: "you forgot the biases of W_g (4) and psi (1).",
-             101: "you forgot psi's bias b_psi (1).",
-             104: "you forgot psi's bias b_psi (1).",
-             73: "that is gate1 (g has 8 channels there); the question is about gate2, whose g has 16.",
-             178: "that is both gates together; the question is about gate2 alone."}
+    if value == 465:
+        return _report(True, "24*8 (W_x) + 32*8 + 8 (W_g) + 8*1 + 1 (psi) = 465 parameters.")
+    known = {473: "you gave W_x a bias; in the paper's gate W_x has none (W_g's bias covers both).",
+             456: "you forgot the biases of W_g (8) and psi (1).",
+             457: "you forgot W_g's biases (8).",
+             464: "you forgot psi's bias b_psi (1).",
+             337: "that is gate1 (f has 16 channels and g 24 there); the question is about gate2.",
+             802: "that is both gates together; the question is about gate2 alone."}
     return _report(False, known.get(int(value), f"{int(value)} is not it. {hint}") if value.is_integer()
                    else f"a parameter count is a whole number. {hint}")
 

@@ -35,8 +35,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import clear_output, display
 
+from .attention import GATES, alpha_inside_outside, alpha_mask, attention_maps, gates_off, inside_mask
 from .grasp import Grasp, GraspRectangle
-from .maps import decode, detect_grasps, draw_maps, polygon_mask
+from .maps import decode, detect_grasps, draw_maps
 from .metrics import match_table, point_correct
 from .plotting import overlay_attention, plot_rectangles, show_maps
 
@@ -394,57 +395,6 @@ def maps_explorer(image: np.ndarray, rectangles, size: int = 224, centre=None) -
 # --- notebook 04: attention maps --------------------------------------------------------
 
 
-def inside_mask(rectangles, shape) -> np.ndarray:
-    """Pixels of ``shape`` inside any of ``rectangles`` (a boolean mask)."""
-    mask = np.zeros(shape[:2], bool)
-    for r in rectangles:
-        mask |= polygon_mask(r.corners, shape)
-    return mask
-
-
-class gates_off:
-    """``with gates_off(model, 1, 2): ...`` -- run an AGN with those gates switched off (alpha := 1).
-
-    Sets ``model.gate1.enabled`` / ``model.gate2.enabled`` to False inside the block
-    and back to True afterwards, even if the block fails. Notebook 04.
-    """
-
-    def __init__(self, model, *which: int):
-        self.gates = [getattr(model, f"gate{k}") for k in which]
-
-    def __enter__(self):
-        for gate in self.gates:
-            gate.enabled = False
-        return self
-
-    def __exit__(self, *exc):
-        for gate in self.gates:
-            gate.enabled = True
-        return False
-
-
-def attention_maps(model, x, off=()) -> tuple[np.ndarray, dict]:
-    """Run ``model`` on one input (C x H x W) with the gates numbered in ``off`` switched off.
-
-    Returns ``(output, alphas)``: the raw 4 x H x W maps and ``{1: alpha1, 2: alpha2}``
-    (numpy, at each gate's resolution: H/2 and H/4). Notebook 04.
-    """
-    import torch
-
-    with gates_off(model, *off), torch.inference_mode():
-        maps, alphas = model(torch.as_tensor(x)[None], return_attention=True)
-    alpha2, alpha1 = (a[0, 0].numpy() for a in alphas)
-    return maps[0].numpy(), {1: alpha1, 2: alpha2}
-
-
-def alpha_inside_outside(alpha: np.ndarray, rectangles, image_shape) -> tuple[float, float]:
-    """Mean alpha inside the rectangles (given in image pixels) and elsewhere, at alpha's resolution."""
-    small = _alpha_masks(alpha, rectangles, image_shape)
-    inside = float(alpha[small].mean()) if small.any() else float("nan")
-    outside = float(alpha[~small].mean()) if (~small).any() else float("nan")
-    return inside, outside
-
-
 def attention_summary(model, data: SimpleNamespace) -> list[list]:
     """Per image of ``data``: its id, then for gate 2 and gate 1 the mean alpha inside / outside the labels."""
     rows = []
@@ -455,18 +405,13 @@ def attention_summary(model, data: SimpleNamespace) -> list[list]:
     return rows
 
 
-def _alpha_masks(alpha: np.ndarray, rectangles, image_shape) -> np.ndarray:
-    return cv2.resize(inside_mask(rectangles, image_shape).astype(np.float32), alpha.shape[::-1],
-                      interpolation=cv2.INTER_AREA) > 0.5
-
-
 def plot_alpha_histograms(model, data: SimpleNamespace, axes=None):
     """For each gate, the distribution of alpha inside the labelled rectangles and elsewhere, over ``data``'s images."""
     values = {gate: {"inside": [], "elsewhere": []} for gate in (2, 1)}
     for x, image, truths in zip(data.inputs, data.images, data.truths):
         _, alphas = attention_maps(model, x)
         for gate, alpha in alphas.items():
-            mask = _alpha_masks(alpha, truths, image.shape)
+            mask = alpha_mask(alpha, truths, image.shape)
             values[gate]["inside"].append(alpha[mask])
             values[gate]["elsewhere"].append(alpha[~mask])
     if axes is None:
@@ -504,7 +449,6 @@ def draw_attention_grid(model, data: SimpleNamespace, count: int = 3, opacity: f
     return fig
 
 
-GATES = {1: "gate 1 (fine, H/2)", 2: "gate 2 (coarse, H/4)"}
 
 
 class AttentionExplorer(View):

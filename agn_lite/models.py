@@ -4,26 +4,36 @@ Notebook 03 (``03_fcn_vs_attention.ipynb``) introduces these classes. All three 
 N×C×H×W image batch and return N×4×H×W per-pixel grasp maps, channels in the order
 (quality, cos 2θ, sin 2θ, width/150). Outputs are linear (no sigmoid), as in GG-CNN.
 
-AGN (default RGB input: 7,470 learnable parameters; the paper says ~7.1k)::
+AGN (default RGB input: 7,262 learnable parameters; the paper says ~7.1k)::
 
     x  C×H×W
-    enc1  conv 3×3 stride 2, C→8     H/2 ------------------------- f1 -------.
-    enc2  conv 3×3 stride 2, 8→8     H/4 ---------- f2 -------.               |
-    enc3  conv 3×3 stride 2, 8→16    H/8                      |               |
-    mid   conv 3×3 dilation 2, 16→16 H/8                      v               |
-    up ×2 (bilinear) --------------- g2 (16 ch) --------> [gate2] --> f2·α2   |
-    dec2  conv 3×3 on cat(g2, f2·α2), 24→8   H/4                              v
-    up ×2 (bilinear) --------------- g1 (8 ch) ------------------------> [gate1] --> f1·α1
-    dec1  conv 3×3 on cat(g1, f1·α1), 16→8   H/2
-    head  conv 1×1 8→4, then up ×2 (bilinear)  -->  maps 4×H×W
+    enc1  conv 3×3 stride 2, C→8     H/2
+    enc2  sep 3×3 stride 2, 8→16     H/4  ------------------------------ f2 ------.
+    enc3  sep 3×3 stride 2, 16→24    H/8  ------------- f3 -------.               |
+    enc4  sep 3×3 stride 2, 24→32    H/16                         |               |
+    mid   sep 3×3 dilation 2, 32→32  H/16                         v               |
+    up ×2 (bilinear) --------------- g3 (32 ch) ----------> [gate2] --> f3·α2     |
+    dec3  sep 3×3 on cat(g3, f3·α2), 56→24   H/8                                  v
+    up ×2 (bilinear) --------------- g2 (24 ch) ------------------------> [gate1] --> f2·α1
+    dec2  sep 3×3 on cat(g2, f2·α1), 40→16   H/4
+    head  conv 1×1 16→4, then up ×4 (bilinear)  -->  maps 4×H×W
 
-BatchNorm and ReLU follow every 3×3 conv. Each gate (:class:`AttentionGate`) takes the
-skip feature f (fine, from the encoder) and the gating signal g (the decoder feature one
-level coarser, upsampled to f's grid) and scales every skip pixel by α in (0, 1); the
-alphas come back coarse to fine, [α2, α1]. :class:`FCN` is the same network with the
-two gates removed (the skip goes straight into the concatenation): 7,292 parameters for
-RGB, i.e. AGN minus the gates' 105 + 73. :class:`GGCNN` re-implements Morrison et al.'s
-GG-CNN (62,420 parameters for depth input) as the baseline.
+"sep" is a depthwise-separable convolution (:func:`_separable`): a 3×3 filter per
+channel, then a 1×1 conv mixing the channels -- about 9× fewer weights than a full 3×3
+conv, so the 7k budget buys 2-4× more channels and a receptive field of 143 px (each
+output pixel sees a 143 × 143 window: wider than the widest grasp). BatchNorm and ReLU follow every conv block. Each gate
+(:class:`AttentionGate`) takes the skip feature f (from the encoder) and the gating
+signal g (the decoder feature one level coarser, upsampled to f's grid) and scales every
+skip pixel by α in (0, 1); the alphas come back coarse to fine, [α2 (H/8), α1 (H/4)].
+:class:`FCN` is the same network with the two gates removed (the skip goes straight
+into the concatenation): 6,460 parameters for RGB, i.e. AGN minus the gates' 465 + 337.
+:class:`GGCNN` re-implements Morrison et al.'s GG-CNN (62,420 parameters for depth
+input) as the baseline.
+
+Why this layout (measured, see ``agn_lite/weights/MODEL_CARD.md``): the kit's first AGN
+(full 3×3 convs, 8-16 channels, decoder up to H/2) reached 40-68% over three seeds on
+the synthetic test split and spent most of each training step at H/2; this one reached
+70-76% at the same budget, in about 60% of the time per step.
 """
 
 import torch
@@ -31,6 +41,9 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from agn_lite.errors import InputError
+from agn_lite.threads import use_threads
+
+use_threads()  # the kit's CPU thread policy, wherever its networks run (commands, notebooks, tests)
 
 INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}
 MODEL_NAMES = ("agn", "fcn", "ggcnn")
@@ -47,22 +60,19 @@ def _up(t, size):
 
 
 class Conv1x1(nn.Conv2d):
-    """A 1×1 convolution computed as a matrix product (same weights, same result).
+    """A 1×1 convolution computed as a matrix product over the channels (same weights, same result).
 
-    On thin CPU feature maps oneDNN's 1×1 conv path is several times slower than matmul.
+    On thin feature maps a CPU's convolution kernels are several times slower than a
+    matmul; on the channels-last layout used in training (N×H×W×C in memory) the
+    product needs no copy at all.
     """
 
     def __init__(self, cin, cout, bias=True):
         super().__init__(cin, cout, 1, bias=bias)
 
     def forward(self, x):
-        n, _, h, w = x.shape
-        wt = self.weight.flatten(1).expand(n, -1, -1)  # (N, O, C) @ (N, C, HW) -> (N, O, HW)
-        if self.bias is None:
-            y = torch.bmm(wt, x.flatten(2))
-        else:
-            y = torch.baddbmm(self.bias[None, :, None], wt, x.flatten(2))
-        return y.view(n, -1, h, w)
+        y = F.linear(x.permute(0, 2, 3, 1), self.weight.flatten(1), self.bias)  # N×H×W×C @ C×O
+        return y.permute(0, 3, 1, 2)
 
 
 class AttentionGate(nn.Module):
@@ -112,42 +122,50 @@ class AttentionGate(nn.Module):
         return f * alpha, alpha
 
 
-def _conv(cin, cout, stride=1, dilation=1):
+def _conv(cin, cout, stride=1):
     # BatchNorm: measured on the synthetic set, the net learns angles within the CPU budget only with it.
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, padding=dilation, dilation=dilation, bias=False),
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, padding=1, bias=False),
                          nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
+def _separable(cin, cout, stride=1, dilation=1):
+    """Depthwise 3×3 (one filter per channel), pointwise 1×1 (mixing channels), BatchNorm, ReLU."""
+    return nn.Sequential(nn.Conv2d(cin, cin, 3, stride, padding=dilation, dilation=dilation, groups=cin, bias=False),
+                         Conv1x1(cin, cout, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
 
 class AGN(nn.Module):
     """Attention Grasping Network: an encoder-decoder FCN with attention-gated skips.
 
     See the module docstring for the layer diagram. Input sides must be divisible by
-    ``stride`` (8). ``model(x)`` returns N×4×H×W maps; ``model(x, return_attention=True)``
-    returns ``(maps, alphas)`` with alphas ``[α2 (H/4×W/4), α1 (H/2×W/2)]``, coarse to
+    ``stride`` (16). ``model(x)`` returns N×4×H×W maps; ``model(x, return_attention=True)``
+    returns ``(maps, alphas)`` with alphas ``[α2 (H/8×W/8), α1 (H/4×W/4)]``, coarse to
     fine. ``upsample=False`` returns the maps before the last, parameter-free bilinear
-    upsampling, at H/2×W/2 (training uses them: 4× fewer pixels for the loss). Parameters: 7,470 (rgb), 7,326 (depth), 7,542 (rgbd); with
-    ``attention=False`` (= :class:`FCN`) 178 fewer: 7,292 / 7,148 / 7,364.
-    Each 3×3 conv is followed by BatchNorm (its running statistics are used in eval
-    mode, so batch 1 at inference is fine) and ReLU.
+    upsampling, at H/4×W/4 (training compares those with targets drawn on that grid:
+    16× fewer pixels). Parameters: 7,262 (rgb), 7,118 (depth), 7,334 (rgbd); with
+    ``attention=False`` (= :class:`FCN`) 802 fewer: 6,460 / 6,316 / 6,532. BatchNorm uses
+    its running statistics in eval mode, so batch 1 at inference is fine.
     """
 
-    stride = 8
+    stride = 16
+    output_stride = 4  # the maps of ``upsample=False`` are this many times coarser than the input
 
     def __init__(self, input="rgb", attention=True):
         super().__init__()
         self.input, self.attention = input, attention
         self.in_channels = _channels(input)
-        # Strided from the first conv: full-resolution convs would dominate the run time.
+        # Strided from the first conv: full-resolution layers would dominate the run time.
         self.enc1 = _conv(self.in_channels, 8, stride=2)
-        self.enc2 = _conv(8, 8, stride=2)
-        self.enc3 = _conv(8, 16, stride=2)
-        self.mid = _conv(16, 16, dilation=2)  # dilation: wider receptive field, no extra weights
-        self.dec2 = _conv(16 + 8, 8)
-        self.dec1 = _conv(8 + 8, 8)
-        self.head = Conv1x1(8, 4)
+        self.enc2 = _separable(8, 16, stride=2)
+        self.enc3 = _separable(16, 24, stride=2)
+        self.enc4 = _separable(24, 32, stride=2)
+        self.mid = _separable(32, 32, dilation=2)  # dilation: wider receptive field, no extra weights
+        self.dec3 = _separable(32 + 24, 24)
+        self.dec2 = _separable(24 + 16, 16)
+        self.head = Conv1x1(16, 4)
         # FCN: no gates at all (not merely disabled ones), so it has fewer parameters.
-        self.gate2 = AttentionGate(8, 16, 4) if attention else None
-        self.gate1 = AttentionGate(8, 8, 4) if attention else None
+        self.gate2 = AttentionGate(24, 32, 8) if attention else None
+        self.gate1 = AttentionGate(16, 24, 8) if attention else None
 
     def _check(self, x):
         name = type(self).__name__
@@ -170,15 +188,15 @@ class AGN(nn.Module):
     def forward(self, x, return_attention=False, upsample=True):
         self._check(x)
         alphas = []
-        f1 = self.enc1(x)
-        f2 = self.enc2(f1)
-        g2 = _up(self.mid(self.enc3(f2)), f2.shape[-2:])  # upsampled once: gate signal and decoder input
-        d2 = self.dec2(torch.cat([g2, self._skip(self.gate2, f2, g2, alphas)], 1))
-        g1 = _up(d2, f1.shape[-2:])
-        d1 = self.dec1(torch.cat([g1, self._skip(self.gate1, f1, g1, alphas)], 1))
-        # A 1×1 conv commutes with bilinear upsampling, so apply it first on 4× fewer pixels.
-        maps = self.head(d1)
-        if upsample:  # training skips it: the loss compares the H/2 maps (see loss.py)
+        f2 = self.enc2(self.enc1(x))
+        f3 = self.enc3(f2)
+        g3 = _up(self.mid(self.enc4(f3)), f3.shape[-2:])  # upsampled once: gate signal and decoder input
+        d3 = self.dec3(torch.cat([g3, self._skip(self.gate2, f3, g3, alphas)], 1))
+        g2 = _up(d3, f2.shape[-2:])
+        d2 = self.dec2(torch.cat([g2, self._skip(self.gate1, f2, g2, alphas)], 1))
+        # A 1×1 conv commutes with bilinear upsampling, so apply it first on 16× fewer pixels.
+        maps = self.head(d2)
+        if upsample:  # training skips it: the loss compares the H/4 maps (see loss.py)
             maps = _up(maps, x.shape[-2:])
         return (maps, alphas) if return_attention else maps
 
@@ -201,6 +219,8 @@ class GGCNN(nn.Module):
     always exactly H×W and pixel (i, j) of the output still belongs to pixel (i, j) of
     the input. ``return_attention=True`` gives ``(maps, [])``.
     """
+
+    output_stride = 1  # its maps are always full-size
 
     def __init__(self, input="depth"):
         super().__init__()

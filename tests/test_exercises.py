@@ -12,6 +12,7 @@ from agn_lite import exercises
 from agn_lite.grasp import wrap_angle
 from agn_lite.maps import polygon_mask
 from agn_lite.metrics import is_correct
+from agn_lite.models import AGN, count_parameters
 
 SOLUTIONS = Path(__file__).resolve().parents[1] / "notebooks" / "solutions"
 
@@ -102,8 +103,9 @@ def test_angle_decoding_and_width(capsys):
 
 
 def test_gate_parameters(capsys):
-    assert verdict(capsys, exercises.check_gate_parameters, 105)[0]
-    for wrong, words in ((109, "bias"), (73, "gate1"), (100, "forgot the biases"), (3, "not it")):
+    assert verdict(capsys, exercises.check_gate_parameters, 465)[0]
+    assert count_parameters(AGN().gate2) == 465  # the checker's answer is the real network's
+    for wrong, words in ((473, "bias"), (337, "gate1"), (456, "forgot the biases"), (3, "not it")):
         ok, out = verdict(capsys, exercises.check_gate_parameters, wrong)
         assert not ok and words in out
 

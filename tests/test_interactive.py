@@ -97,7 +97,7 @@ def test_attention_explorer_gates_and_controls(painted):
     assert len(data.images) == 3 and data.images[0].shape == (224, 224, 3)
     view = interactive.attention_explorer(model, data)
     assert set(view.alphas) == {1, 2}
-    assert view.alphas[1].shape == (112, 112) and view.alphas[2].shape == (56, 56)
+    assert view.alphas[1].shape == (56, 56) and view.alphas[2].shape == (28, 28)  # H/4 and H/8
     assert not np.allclose(view.alphas[1], 1.0)
     assert view.alpha is view.alphas[1]
     reference = view.maps[0].copy()

@@ -5,10 +5,10 @@ import torch
 import torch.nn.functional as F
 
 from agn_lite.errors import InputError
-from agn_lite.models import (AGN, FCN, GGCNN, INPUT_CHANNELS, MODEL_NAMES, AttentionGate,
+from agn_lite.models import (AGN, FCN, GGCNN, INPUT_CHANNELS, MODEL_NAMES, AttentionGate, Conv1x1,
                              build_model, count_parameters)
 
-SIZES = [(224, 224), (96, 128)]
+SIZES = [(224, 224), (96, 128)]  # multiples of the AGN's stride, 16
 
 
 def _gate_params(model):
@@ -26,7 +26,7 @@ def test_output_shapes(name, mode):
             maps, alphas = model(x, return_attention=True)
         assert maps.shape == (1, 4, h, w)
         if name == "agn":
-            assert [a.shape for a in alphas] == [(1, 1, h // 4, w // 4), (1, 1, h // 2, w // 2)]
+            assert [a.shape for a in alphas] == [(1, 1, h // 8, w // 8), (1, 1, h // 4, w // 4)]
             for a in alphas:
                 assert a.min() > 0 and a.max() < 1
         else:
@@ -43,12 +43,14 @@ def test_ggcnn_odd_sizes():
 
 
 def test_parameter_counts():
-    agn, fcn = AGN("rgb"), FCN("rgb")
-    assert 6390 <= count_parameters(agn) <= 7810
-    assert _gate_params(agn) > 0 and _gate_params(fcn) == 0
-    for mode in INPUT_CHANNELS:
+    # The exact numbers the docs state; the paper's ~7.1k within 10% for both AGN and its gate-less twin.
+    expected = {"rgb": (7262, 6460), "depth": (7118, 6316), "rgbd": (7334, 6532)}
+    for mode, (n_agn, n_fcn) in expected.items():
         agn, fcn = AGN(mode), FCN(mode)
+        assert (count_parameters(agn), count_parameters(fcn)) == (n_agn, n_fcn)
         assert count_parameters(fcn) == count_parameters(agn) - _gate_params(agn)
+    assert _gate_params(AGN()) == 465 + 337 and _gate_params(FCN()) == 0
+    assert all(abs(n - 7100) <= 710 for n in expected["rgb"])
     assert count_parameters(GGCNN("depth")) == 62420
     assert count_parameters(build_model("ggcnn", "depth")) == 62420
 
@@ -102,11 +104,51 @@ def test_disabled_gate_is_identity_and_matches_fcn():
 @pytest.mark.parametrize("cls", [AGN, FCN])
 def test_non_divisible_size_raises(cls):
     model = cls()
-    with pytest.raises(InputError, match="divisible by 8"):
-        model(torch.randn(1, 3, 100, 96))
-    with pytest.raises(InputError, match="divisible by 8"):
+    with pytest.raises(InputError, match="divisible by 16"):
+        model(torch.randn(1, 3, 104, 96))
+    with pytest.raises(InputError, match="divisible by 16"):
         model(torch.randn(1, 3, 96, 225))
-    assert model.stride == 8
+    assert model.stride == 16
+
+
+def test_gate_modes_ones_and_mean():
+    torch.manual_seed(6)
+    gate = AttentionGate(8, 16, 4)
+    f, g = torch.randn(2, 8, 12, 12), torch.randn(2, 16, 6, 6)
+    _, alpha = gate(f, g)
+    gate.mode = "mean"  # alpha := its own mean over each image: same scale, no "where"
+    out, flat = gate(f, g)
+    expected = alpha.mean(dim=(2, 3), keepdim=True)
+    torch.testing.assert_close(flat, expected.expand_as(alpha))
+    torch.testing.assert_close(out, f * expected)
+    gate.mode = "ones"
+    assert not gate.enabled and torch.equal(gate(f, g)[0], f)
+    gate.enabled = True
+    assert gate.mode == "attend"
+    gate.mode = "half"
+    with pytest.raises(InputError, match="attend, ones, mean"):
+        gate(f, g)
+
+
+def test_maps_before_the_last_upsampling():
+    torch.manual_seed(7)
+    model = AGN().eval()
+    x = torch.randn(1, 3, 96, 128)
+    with torch.no_grad():
+        small = model(x, upsample=False)
+        assert small.shape == (1, 4, 96 // model.output_stride, 128 // model.output_stride)
+        torch.testing.assert_close(F.interpolate(small, size=(96, 128), mode="bilinear", align_corners=False),
+                                   model(x))
+    assert GGCNN.output_stride == 1
+
+
+def test_conv1x1_is_a_1x1_convolution_in_both_layouts():
+    torch.manual_seed(8)
+    conv = Conv1x1(5, 3)
+    x = torch.randn(2, 5, 7, 9)
+    expected = F.conv2d(x, conv.weight, conv.bias)
+    torch.testing.assert_close(conv(x), expected)
+    torch.testing.assert_close(conv(x.contiguous(memory_format=torch.channels_last)), expected)
 
 
 def test_wrong_channels_raise():

@@ -8,11 +8,11 @@ import torch
 from agn_lite import exercises
 from agn_lite.models import AGN, count_parameters
 
-# Exercise 1: parameters of gate2 (f: 8 channels, g: 16 channels, 4 intermediate channels).
-#   W_x: 1x1 conv 8 -> 4, no bias        8 * 4     = 32
-#   W_g: 1x1 conv 16 -> 4, with bias     16 * 4 + 4 = 68
-#   psi: 1x1 conv 4 -> 1, with bias      4 * 1 + 1  =  5
-GATE2_PARAMETERS = 32 + 68 + 5  # = 105
+# Exercise 1: parameters of gate2 (f: 24 channels, g: 32 channels, 8 intermediate channels).
+#   W_x: 1x1 conv 24 -> 8, no bias       24 * 8     = 192
+#   W_g: 1x1 conv 32 -> 8, with bias     32 * 8 + 8 = 264
+#   psi: 1x1 conv 8 -> 1, with bias      8 * 1 + 1  =   9
+GATE2_PARAMETERS = 192 + 264 + 9  # = 465
 
 
 # Exercise 2: the attention coefficients, Eq. 2-3.
@@ -20,9 +20,11 @@ def attention_coefficients(f, g, gate):
     return torch.sigmoid(gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))
 
 
-# Exercise 3 (discussion): train both models again with another seed (TrainConfig(seed=1)).
-# On ~200 images the gap between FCN and AGN moves by several points from seed to seed:
-# one run per model is not evidence that attention helps. Compare several seeds (or k folds).
+# Exercise 3 (discussion): train both models again with another seed (TrainConfig(seed=1)); the
+# test split stays the same (it depends on split_seed only). On 50 test images the accuracy of
+# one model moves by several points from seed to seed, about as much as the FCN-AGN gap:
+# one run per model is not evidence that attention helps. `python -m agn_lite reproduce`
+# trains three seeds of each and says whether the gap is beyond that spread.
 
 if __name__ == "__main__":
     exercises.check_gate_parameters(GATE2_PARAMETERS)

@@ -174,7 +174,7 @@ def test_04_attention_maps_view_shows_and_redraws(page, jupyter_lab, e2e_artifac
     expect(outputs.locator("img").first).to_be_visible()  # the static copy
     img = _widget_image(cell)  # the live view's attention figure
     src0 = img.get_attribute("src")
-    info = widget_with_text(page, re.compile(r"alpha1 \(112x112\): mean \d"))
+    info = widget_with_text(page, re.compile(r"alpha1 \(56x56\): mean \d"))  # gate 1 works at H/4
     expect(info).to_be_visible()
 
     opacity = find_slider(page, "overlay opacity")

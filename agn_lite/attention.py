@@ -1,0 +1,119 @@
+"""What the attention gates attend to: α inside the grasp labels versus elsewhere (notebook 04).
+
+An AGN's gate multiplies every skip pixel by α in (0, 1). If the gates did what the
+paper says -- focus on the object -- α would be higher on the labelled grasps than on
+the background. :func:`alpha_statistics` measures exactly that, per gate, over a
+dataset; ``reproduce`` reports it for every trained AGN and notebook 04 shows it.
+
+:class:`gate_mode` switches gates for ablations: ``"ones"`` (α := 1, the gate off) or
+``"mean"`` (α := its mean over the image, keeping the overall scaling the decoder was
+trained with but removing any "where") -- the fair comparison.
+
+torch is imported inside the two functions that run a network: the mask helpers here
+also serve the lessons' views, which start without loading torch.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .grasp import GraspRectangle
+from .maps import polygon_mask
+
+GATES = {1: "gate 1 (fine, H/4)", 2: "gate 2 (coarse, H/8)"}
+
+
+def inside_mask(rectangles, shape) -> np.ndarray:
+    """Pixels of ``shape`` inside any of ``rectangles`` (a boolean mask)."""
+    mask = np.zeros(shape[:2], bool)
+    for r in rectangles:
+        mask |= polygon_mask(r.corners, shape)
+    return mask
+
+
+def alpha_mask(alpha: np.ndarray, rectangles, image_shape) -> np.ndarray:
+    """The rectangles (in image pixels) on α's coarser grid: the cells more than half inside."""
+    return cv2.resize(inside_mask(rectangles, image_shape).astype(np.float32), alpha.shape[::-1],
+                      interpolation=cv2.INTER_AREA) > 0.5
+
+
+def alpha_inside_outside(alpha: np.ndarray, rectangles, image_shape) -> tuple[float, float]:
+    """Mean α inside the rectangles and elsewhere, for one image (NaN when a side is empty)."""
+    inside = alpha_mask(alpha, rectangles, image_shape)
+    return (float(alpha[inside].mean()) if inside.any() else float("nan"),
+            float(alpha[~inside].mean()) if (~inside).any() else float("nan"))
+
+
+class gate_mode:
+    """``with gate_mode(model, "mean", 1, 2): ...`` -- run an AGN with those gates in another mode.
+
+    Modes are :attr:`agn_lite.models.AttentionGate.MODES`; gates are numbered 1 (fine)
+    and 2 (coarse). The previous modes come back afterwards, even if the block fails.
+    Notebook 04.
+    """
+
+    def __init__(self, model, mode: str, *which: int):
+        self.mode, self.gates = mode, [getattr(model, f"gate{k}") for k in which]
+
+    def __enter__(self):
+        self.saved = [gate.mode for gate in self.gates]
+        for gate in self.gates:
+            gate.mode = self.mode
+        return self
+
+    def __exit__(self, *exc):
+        for gate, mode in zip(self.gates, self.saved):
+            gate.mode = mode
+        return False
+
+
+def gates_off(model, *which: int) -> gate_mode:
+    """``with gates_off(model, 1, 2): ...`` -- those gates switched off (α := 1). Notebook 04."""
+    return gate_mode(model, "ones", *which)
+
+
+def attention_maps(model, x, off=()) -> tuple[np.ndarray, dict]:
+    """Run ``model`` on one input (C x H x W) with the gates numbered in ``off`` switched off.
+
+    Returns ``(output, alphas)``: the raw 4 x H x W maps and ``{1: alpha1, 2: alpha2}``
+    (numpy, at each gate's resolution: H/4 and H/8). Notebook 04.
+    """
+    import torch  # noqa: PLC0415 (see the module docstring)
+
+    with gates_off(model, *off), torch.inference_mode():
+        maps, alphas = model(torch.as_tensor(x)[None], return_attention=True)
+    alpha2, alpha1 = (a[0, 0].numpy() for a in alphas)
+    return maps[0].numpy(), {1: alpha1, 2: alpha2}
+
+
+def alpha_statistics(model, dataset, batch_size: int = 16) -> dict:
+    """Mean α inside the positive labels and elsewhere, per gate, over every image of ``dataset``.
+
+    Pixels are pooled over the images (each gate at its own resolution). Returns
+    ``{"gate1": {"inside", "elsewhere", "ratio"}, "gate2": {...}}``; ratio > 1 means the
+    gate passes more of the features where the grasps are. Used by ``reproduce`` and
+    notebook 04. A model without gates returns ``{}``.
+    """
+    import torch  # noqa: PLC0415 (see the module docstring)
+
+    if getattr(model, "gate1", None) is None:
+        return {}
+    model.eval()
+    device = next(model.parameters()).device
+    sums = {gate: np.zeros(4) for gate in (1, 2)}  # inside sum, inside count, elsewhere sum, elsewhere count
+    for start in range(0, len(dataset), batch_size):
+        items = [dataset[i] for i in range(start, min(start + batch_size, len(dataset)))]
+        inputs = torch.stack([x for x, _, _ in items]).to(device)
+        with torch.inference_mode():
+            _, (alpha2, alpha1) = model(inputs, return_attention=True)
+        for gate, alphas in ((1, alpha1), (2, alpha2)):
+            for alpha, (x, _, corners) in zip(alphas[:, 0].float().cpu().numpy(), items):
+                inside = alpha_mask(alpha, [GraspRectangle(c) for c in corners.numpy()], x.shape[1:])
+                sums[gate] += (alpha[inside].sum(), inside.sum(), alpha[~inside].sum(), (~inside).sum())
+    result = {}
+    for gate, (s_in, n_in, s_out, n_out) in sums.items():
+        inside, elsewhere = s_in / max(n_in, 1), s_out / max(n_out, 1)
+        result[f"gate{gate}"] = {"inside": float(inside), "elsewhere": float(elsewhere),
+                                 "ratio": float(inside / elsewhere) if elsewhere > 0 else float("inf")}
+    return result
