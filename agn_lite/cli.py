@@ -9,6 +9,7 @@ each, too.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import warnings
@@ -45,33 +46,73 @@ def _train(args):
                          batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size, lr=args.lr,
                          seed=args.seed, split=args.split, test_fraction=args.test_fraction,
                          val_fraction=args.val_fraction, crop=args.crop,
-                         positive_weight=args.positive_weight, schedule=args.schedule)
+                         positive_weight=args.positive_weight, schedule=args.schedule, split_seed=args.split_seed,
+                         attention_loss=args.attention_loss, init=args.init, folds=args.folds)
     config.validate()  # before the synthetic set may be generated
     config.data = _data_dir(args.data)
-    history = train(config, args.out, device=args.device, resume=args.resume, overwrite=args.overwrite)
-    if history.get("best_epoch"):
-        best = history["epochs"][history["best_epoch"] - 1]
-        print(f"best epoch {best['epoch']}: validation accuracy {best['val_accuracy']:.3f}; "
-              f"checkpoints in {args.out}")
+    # k-fold cross-validation: one run per fold, OUT/fold1 ... OUT/foldK, each tested on its own fold
+    runs = [(config, Path(args.out))] if not args.folds else [
+        (dataclasses.replace(config, fold=k), Path(args.out) / f"fold{k + 1}") for k in range(args.folds)]
+    for run_config, out in runs:
+        if args.folds:
+            print(f"fold {run_config.fold + 1} of {args.folds} -> {out}")
+        history = train(run_config, out, device=args.device, resume=args.resume, overwrite=args.overwrite)
+        if history.get("best_epoch"):
+            best = history["epochs"][history["best_epoch"] - 1]
+            print(f"best epoch {best['epoch']}: validation accuracy {best['val_accuracy']:.3f}; "
+                  f"checkpoints in {out}")
+    if args.folds:
+        print(f"accuracy over the folds: python -m agn_lite evaluate --checkpoint {Path(args.out)}/fold*/best.pt")
 
 
 def _evaluate(args):
-    from .checkpoint import load_model
-    from .cornell import find_cornell_samples
-    from .data import GraspDataset
-    from .evaluate import evaluate_model
-    from .train import held_out_samples, resolve_device
+    from .evaluate import summarise_runs
+    from .train import resolve_device
 
     for jaccard in args.jaccard:
         checks.between(jaccard, "--jaccard", 0, 1)
     checks.between(args.angle, "--angle", 0, 90, inclusive=True)
-    model, config = load_model(args.checkpoint, map_location=resolve_device(args.device))
-    data = _data_dir(args.data)
+    device = resolve_device(args.device)
+    for checkpoint in args.checkpoint:  # every file checked before any work
+        checks.input_file(checkpoint, "checkpoint")
+    summaries = [_evaluate_one(checkpoint, args, device) for checkpoint in args.checkpoint]
+    over = summarise_runs(summaries) if len(summaries) > 1 else None
+    if args.json:
+        print(json.dumps(summaries[0] if over is None else {"runs": summaries, "over_runs": over}))
+        return
+    for summary in summaries:
+        print(f"{summary['checkpoint']}: {summary['model']} ({summary['input']}) on {summary['n_images']} images: "
+              f"{summary['split']}; crop {args.crop}")
+        for j, acc in summary["accuracy"].items():
+            print(f"  Jaccard > {j}, angle <= {args.angle:g} deg: {100 * acc:5.1f}%")
+        print(f"  point metric (centre within 20 px): {100 * summary['point_accuracy']:.1f}%")
+    if args.crop == "gt_centre":
+        print("(gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
+    if over is not None:
+        print(f"over the {len(summaries)} checkpoints (mean ± sd, min-max; each on its own images):")
+        for j, s in over.items():
+            print(f"  Jaccard > {j}: {s['mean']:5.1f} ± {s['sd']:.1f}% ({s['min']:.1f}-{s['max']:.1f})")
+
+
+def _evaluate_one(checkpoint, args, device) -> dict:
+    """Evaluate one checkpoint as ``evaluate`` was asked to; return its summary dict."""
+    from .checkpoint import load_model
+    from .cornell import find_cornell_samples
+    from .data import GraspDataset
+    from .evaluate import evaluate_model
+    from .train import held_out_samples
+
+    model, config = load_model(checkpoint, map_location=device)
     trained_on = config.get("data")  # None in checkpoints that do not record it
+    # Without --data: the checkpoint's own data where it still is, else the kit's default set.
+    data = args.data or (trained_on if trained_on and Path(trained_on).is_dir() else _data_dir(None))
     same = trained_on is None or Path(data).resolve() == Path(trained_on).resolve()
     subset = args.subset or ("test" if same else "all")  # another folder has no test split of this run
     if subset == "test":
         samples = held_out_samples(config, data)
+        if not samples:
+            raise InputError(f"'{checkpoint}' was trained without a test split (--test-fraction 0): "
+                             f"evaluate it on other data with --data DIR --subset all")
         split = (f"test split of the checkpoint's run ({config.get('split_description', config.get('split'))})"
                  if trained_on is not None and same else
                  f"split of {data} made with the checkpoint's split settings, not its run's test split "
@@ -83,20 +124,11 @@ def _evaluate(args):
             else f" (the checkpoint was trained on {trained_on})")
     dataset = GraspDataset(samples, config.get("output_size", 224), config["input"], args.crop)
     result = evaluate_model(model, dataset, jaccards=args.jaccard, angle_tol_deg=args.angle)
-    summary = {"model": config["model"], "input": config["input"], "checkpoint": str(args.checkpoint),
-               "data": data, "trained_on": trained_on, "subset": subset, "split": split, "crop": args.crop,
-               "n_images": result["n_images"], "accuracy": result["accuracy"],
-               "point_accuracy": result["point_accuracy"], "mean_iou": result["mean_iou"],
-               "angle_tol_deg": args.angle}
-    if args.json:
-        print(json.dumps(summary))
-        return
-    print(f"{config['model']} ({config['input']}) on {summary['n_images']} images: {split}; crop {args.crop}")
-    if args.crop == "gt_centre":
-        print("  (gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
-    for j, acc in result["accuracy"].items():
-        print(f"  Jaccard > {j}, angle <= {args.angle:g} deg: {100 * acc:5.1f}%")
-    print(f"  point metric (centre within 20 px): {100 * result['point_accuracy']:.1f}%")
+    return {"model": config["model"], "input": config["input"], "checkpoint": str(checkpoint),
+            "data": data, "trained_on": trained_on, "subset": subset, "split": split, "crop": args.crop,
+            "n_images": result["n_images"], "accuracy": result["accuracy"],
+            "point_accuracy": result["point_accuracy"], "mean_iou": result["mean_iou"],
+            "angle_tol_deg": args.angle}
 
 
 def _predict(args):
@@ -143,11 +175,17 @@ def _predict(args):
 
 
 def _bench(args):
-    from .bench import benchmark, format_benchmark
+    from .bench import benchmark, format_benchmark, format_training_speed, training_speed
     from .train import resolve_device
 
+    if args.runs is None:
+        args.runs = 100 if args.train else 200
     checks.count(args.runs, "--runs")
     resolve_device(args.device)
+    if args.train:
+        result = training_speed(device=args.device, steps=args.runs)
+        print(json.dumps(result) if args.json else format_training_speed(result))
+        return
     result = benchmark(device=args.device, runs=args.runs)
     print(json.dumps(result) if args.json else format_benchmark(result))
 
@@ -203,8 +241,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", choices=["image", "object"], default="image")
     p.add_argument("--test-fraction", type=float, default=0.1, help="held out for 'evaluate', never trained on")
     p.add_argument("--val-fraction", type=float, default=0.1, help="of the rest, for choosing best.pt")
+    p.add_argument("--folds", type=int, default=0,
+                   help="k-fold cross-validation: train k runs into OUT/fold1..k, each tested on its own fold")
     p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="initialisation, augmentation and batch order")
+    p.add_argument("--split-seed", type=int, default=0,
+                   help="which images are test and validation (the same for every --seed)")
+    p.add_argument("--init", type=_text, help="start from this checkpoint's weights (fine-tuning)")
+    p.add_argument("--attention-loss", type=float, default=0.0,
+                   help="weight of the kit's attention supervision (an extension; 0 = the paper's AGN)")
     p.add_argument("--device", type=_text, default="auto", help="auto, cpu or cuda")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-3)
@@ -216,8 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_train)
 
     p = sub.add_parser("evaluate", help="rectangle-metric accuracy of a checkpoint")
-    p.add_argument("--checkpoint", type=_text, required=True)
-    p.add_argument("--data", type=_text, help="Cornell-format folder (default: the synthetic set)")
+    p.add_argument("--checkpoint", type=_text, nargs="+", required=True,
+                   help="one or more checkpoints (e.g. RUN/fold*/best.pt): several get mean ± spread")
+    p.add_argument("--data", type=_text,
+                   help="Cornell-format folder (default: the checkpoint's training data, else the synthetic set)")
     p.add_argument("--subset", choices=["test", "all"],
                    help="test: the checkpoint run's held-out test split; all: every sample in --data "
                         "(default: test on the checkpoint's own data, all on other data)")
@@ -240,7 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="time AGN, FCN and GG-CNN: forward, post-processing, end-to-end")
     p.add_argument("--device", type=_text, default="auto")
-    p.add_argument("--runs", type=int, default=200)
+    p.add_argument("--runs", type=int, help="timed repetitions (default 200; with --train, 100 training steps)")
+    p.add_argument("--train", action="store_true", help="time training steps instead (data included)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_bench)
 

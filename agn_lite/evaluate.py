@@ -8,18 +8,8 @@ import torch
 from .data import GraspDataset
 from .grasp import GraspRectangle
 from .inference import grasps_from_output, predict_maps
+from .loss import grasp_loss
 from .metrics import JACCARDS, best_iou, point_correct
-
-
-def grasp_loss(output: torch.Tensor, targets: torch.Tensor, positive_weight: float = 1.0) -> torch.Tensor:
-    """The training loss: the sum over the 4 maps of their mean squared error (GG-CNN's loss).
-
-    ``positive_weight`` > 1 counts the pixels inside a ground-truth grasp (target
-    quality > 0) that many times: they are ~3% of a crop, and with plain MSE a small
-    network on a short CPU budget learns "no grasp anywhere" first. 1 is plain MSE.
-    """
-    weight = 1.0 + (positive_weight - 1.0) * (targets[:, :1] > 0)
-    return (weight * (output - targets) ** 2).mean(dim=(0, 2, 3)).sum()
 
 
 def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCARDS, angle_tol_deg: float = 30.0,
@@ -63,3 +53,39 @@ def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCA
         "crop": dataset.crop,
         "images": images,
     }
+
+
+def spread(values) -> dict:
+    """Mean, standard deviation (n - 1), min and max of a few numbers, e.g. one accuracy over seeds."""
+    values = np.asarray(list(values), float)
+    return {"n": len(values), "mean": float(values.mean()), "sd": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+            "min": float(values.min()), "max": float(values.max())}
+
+
+def summarise_runs(results: list[dict]) -> dict:
+    """Accuracy in % over several runs (e.g. seeds), per Jaccard threshold: ``{"0.25": spread(...), ...}``.
+
+    ``results`` are :func:`evaluate_model` results of the runs on the same images.
+    """
+    return {j: spread(100 * r["accuracy"][j] for r in results) for j in results[0]["accuracy"]}
+
+
+def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
+    """One sentence comparing two :func:`summarise_runs` summaries at each threshold, honestly.
+
+    A difference counts as *beyond the spread* only when every run of one model beats
+    every run of the other (min of one above max of the other); anything less is noise
+    at this number of runs.
+    """
+    parts = []
+    for j in a:
+        sa, sb = a[j], b[j]
+        if sa["min"] > sb["max"]:
+            verdict = f"{name_a} better, beyond the spread"
+        elif sb["min"] > sa["max"]:
+            verdict = f"{name_b} better, beyond the spread"
+        else:
+            verdict = "within the spread (no evidence either way)"
+        parts.append(f"J {j}: {sa['mean']:.1f} vs {sb['mean']:.1f}, {verdict}")
+    n = min(s["n"] for s in (*a.values(), *b.values()))
+    return f"{name_a} vs {name_b} over {n} run(s) each — " + "; ".join(parts) + "."

@@ -10,13 +10,25 @@ train/test split. Choices the paper leaves open are made explicit here:
   ``positive_weight`` (10) times, and a cosine decay of the learning rate. Measured on
   the synthetic set: with plain MSE and a constant rate the 7k-parameter net predicts
   quality below the detection threshold everywhere for the whole CPU budget.
-* **Where the model is selected.** The test split (``test_fraction``) is set aside
-  first and never looked at. From the rest, ``val_fraction`` becomes a validation
-  split; ``best.pt`` is the epoch with the best validation accuracy. (The reference
-  codebases select on the split they report: a leak.)
+* **Where the model is selected.** The test split (``test_fraction``, or one of
+  ``folds``) is set aside first and never looked at. From the rest, ``val_fraction``
+  becomes a validation split; ``best.pt`` is the epoch with the best validation
+  accuracy. (The reference codebases select on the split they report: a leak.)
+* **Two seeds.** ``split_seed`` decides which images are test and validation;
+  ``seed`` the initial weights, the augmentation and the batch order. Runs that differ
+  only in ``seed`` are scored on the same images, so their spread is the spread of
+  the training itself (``reproduce`` reports it).
+* **The loss on the coarse grid.** The AGN's maps are computed at a quarter of the
+  input size and upsampled at the end; training compares them *before* that last,
+  parameter-free step with targets drawn on the same grid (the upsampling adds no
+  information; 16x fewer pixels, see :mod:`agn_lite.loss`), and runs the convolutions
+  in the channels-last memory layout. Both measured faster on a CPU.
+* **Extensions (off by default).** ``init`` starts from a checkpoint's weights
+  (fine-tuning, e.g. the shipped synthetic AGN on a small real set);
+  ``attention_loss`` adds the kit's supervision of the gates (not the paper's method).
 
-Everything is seeded: on a CPU two runs with the same config give identical
-weights. Each epoch writes ``last.pt`` (weights, optimiser, history) and, when
+Everything is seeded: on a CPU two runs with the same config and thread count give
+identical weights. Each epoch writes ``last.pt`` (weights, optimiser, history) and, when
 better, ``best.pt``, both atomically, plus ``history.json``; ``resume=True`` carries
 on from ``last.pt``. Under ``torchrun`` the same code runs DistributedDataParallel
 (gloo on CPU, nccl on GPU): each process draws its own share of every epoch's
@@ -41,7 +53,7 @@ from tqdm.auto import tqdm
 from . import checks
 from .checkpoint import load_model, load_weights, save_checkpoint, write_json
 from .cornell import find_cornell_samples
-from .data import CROPS, INPUTS, GraspDataset, check_datasets, split_description, split_samples
+from .data import CROPS, INPUTS, GraspDataset, check_datasets, k_folds, split_description, split_samples
 from .errors import InputError
 from .evaluate import evaluate_model
 from .loss import attention_loss, grasp_loss
@@ -65,6 +77,8 @@ class TrainConfig:
     split: str = "image"
     test_fraction: float = 0.1
     val_fraction: float = 0.1
+    folds: int = 0  # k > 0: k-fold cross-validation, the test split is fold number ``fold`` (replaces test_fraction)
+    fold: int = 0
     output_size: int = 224
     crop: str = "gt_centre"
     positive_weight: float = 10.0  # see evaluate.grasp_loss; 1 = plain MSE
@@ -88,11 +102,20 @@ class TrainConfig:
                 raise InputError(f"{_flag(name)}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         for name in ("epochs", "batches_per_epoch", "batch_size", "output_size"):
             checks.count(getattr(self, name), _flag(name))
-        checks.count(self.seed, "--seed", minimum=0, maximum=2**32 - 1)  # what every random generator accepts
+        for name in ("seed", "split_seed"):  # what every random generator accepts
+            checks.count(getattr(self, name), _flag(name), minimum=0, maximum=2**32 - 2)
         checks.positive(self.lr, "--lr")
         checks.positive(self.positive_weight, "--positive-weight")
-        checks.between(self.test_fraction, "--test-fraction", 0, 1)
+        if self.test_fraction != 0:  # 0: no test split (train on a whole small set, evaluate elsewhere)
+            checks.between(self.test_fraction, "--test-fraction", 0, 1)
+        if self.attention_loss != 0:
+            checks.positive(self.attention_loss, "--attention-loss")
+        if self.init is not None:
+            checks.input_file(self.init, "--init")
         checks.between(self.val_fraction, "--val-fraction", 0, 1)
+        if self.folds:
+            checks.count(self.folds, "--folds", minimum=2)
+            checks.count(self.fold, "fold", minimum=0, maximum=self.folds - 1)
         if self.max_images is not None:
             checks.count(self.max_images, "max_images", minimum=3)
         return self
@@ -108,13 +131,17 @@ def make_splits(config: TrainConfig):
 
     They depend on ``split_seed``, never on ``seed``: runs that differ only in their
     seed are scored on the same held-out images. ``test_fraction=0`` holds out no test
-    images (e.g. to train on a whole small real set; evaluate on other data).
+    images (e.g. to train on a whole small real set; evaluate on other data). With
+    ``folds=k`` the test split is fold ``fold`` of :func:`~agn_lite.data.k_folds`: k runs
+    with folds 0 .. k-1 test every image exactly once.
     """
     samples = find_cornell_samples(config.data)[: config.max_images]
     if len(samples) < 3:
         raise InputError(f"'{config.data}' holds {len(samples)} sample(s): a run needs at least 3, one each for "
                          f"training, validation and test")
-    if config.test_fraction == 0:
+    if config.folds:
+        trainval, test = list(k_folds(samples, config.folds, config.split, config.split_seed))[config.fold]
+    elif config.test_fraction == 0:
         trainval, test = samples, []
     else:
         trainval, test = split_samples(samples, config.split, config.test_fraction, config.split_seed)
@@ -131,7 +158,7 @@ def held_out_samples(config: dict, data) -> list:
     Used by ``evaluate --subset test`` and the notebooks: only the split settings matter.
     Checkpoints from before ``split_seed`` existed split with their ``seed``.
     """
-    keys = ("split", "test_fraction", "val_fraction", "max_images")
+    keys = ("split", "test_fraction", "val_fraction", "folds", "fold", "max_images")
     settings = {k: config[k] for k in keys if k in config}
     settings["split_seed"] = config.get("split_seed", config.get("seed", 0))
     return make_splits(TrainConfig(data=str(data), **settings))[2]
@@ -212,7 +239,7 @@ def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, c
     output, alphas = net(inputs, return_attention=True, upsample=False)
     loss = grasp_loss(output, targets, config.positive_weight)
     if config.attention_loss:
-        loss = loss + config.attention_loss * attention_loss(alphas, targets[:, :1])
+        loss = loss + config.attention_loss * attention_loss(alphas, targets[:, :1], inputs.shape[-1])
     optimiser.zero_grad(set_to_none=True)
     loss.backward()
     optimiser.step()
@@ -220,21 +247,22 @@ def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, c
 
 
 def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = False, progress: bool = True,
-          overwrite: bool = False) -> dict:
+          overwrite: bool = False, on_epoch=None) -> dict:
     """Train one model; write ``best.pt``, ``last.pt`` and ``history.json`` into ``out_dir``.
 
     The settings are checked first (:meth:`TrainConfig.validate`), then ``out_dir`` is
     held for the run (:func:`agn_lite.runs.run_folder`): a folder in use by another run,
     or holding a finished one, is refused unless ``resume`` continues it or
-    ``overwrite`` replaces it. Returns the history dict (also written to
-    ``history.json``). Introduced in notebook 03.
+    ``overwrite`` replaces it. ``on_epoch(record)``, when given, is called after each
+    epoch with its history record (``reproduce`` counts epochs with it). Returns the
+    history dict (also written to ``history.json``). Introduced in notebook 03.
     """
     config.validate()
     with run_folder(out_dir, resume=resume, overwrite=overwrite):
-        return _train(config, out_dir, device, resume, progress)
+        return _train(config, out_dir, device, resume, progress, on_epoch)
 
 
-def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bool) -> dict:
+def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bool, on_epoch) -> dict:
     """The training run itself, in a folder :func:`train` holds."""
     out_dir = Path(out_dir)
     device = resolve_device(device)
@@ -243,10 +271,11 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
         device = f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}"
     torch.manual_seed(config.seed)
     train_samples, val_samples, test_samples = make_splits(config)
-    dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True, warn=False)
+    model = build_model(config.model, config.input)
+    dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True, warn=False,
+                           target_stride=model.output_stride)  # targets on the grid of the maps the loss compares
     val_set = GraspDataset(val_samples, config.output_size, config.input, config.crop, warn=False)
     check_datasets(dataset, val_set)  # every image read now, one warning for the run's dropped labels
-    model = build_model(config.model, config.input)
     initial_weights(model, config)
     model = model.to(device, memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
@@ -288,6 +317,8 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
         save_checkpoint(out_dir / "last.pt", model, saved_config, epoch=epoch + 1,
                         optimizer=optimiser.state_dict(), history=json.dumps(history))
         write_json(out_dir / "history.json", history)
+        if on_epoch is not None:
+            on_epoch(record)
         if progress:
             tqdm.write(f"epoch {epoch + 1:3d}/{config.epochs}  loss {record['train_loss']:.4f}  "
                        f"val loss {record['val_loss']:.4f}  val acc@0.25 {record['val_accuracy']:.3f}  "
@@ -316,7 +347,7 @@ def _better(a: dict, b: dict) -> bool:
 
 _RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr", "seed", "split_seed", "split",
                 "positive_weight", "schedule", "attention_loss", "init", "test_fraction", "val_fraction",
-                "output_size", "crop", "max_images")
+                "folds", "fold", "output_size", "crop", "max_images")
 
 
 def _resume(path: Path, config: dict, model, optimiser, device):

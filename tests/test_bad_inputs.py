@@ -145,7 +145,7 @@ CLI_CASES = [
     ("train-lr-nan", [*TRAIN, "--out", "new", "--lr", "nan"], ["--lr", "above 0"]),
     ("train-lr-inf", [*TRAIN, "--out", "new", "--lr", "inf"], ["--lr", "above 0"]),
     ("train-positive-weight", [*TRAIN, "--out", "new", "--positive-weight", "-1"], ["--positive-weight"]),
-    ("train-test-fraction-0", [*TRAIN, "--out", "new", "--test-fraction", "0"], ["--test-fraction", "between"]),
+    ("train-test-fraction-negative", [*TRAIN, "--out", "new", "--test-fraction", "-0.1"], ["--test-fraction", "between"]),
     ("train-val-fraction-big", [*TRAIN, "--out", "new", "--val-fraction", "1.5"], ["--val-fraction", "between"]),
     ("train-test-fraction-all", [*TRAIN, "--out", "new", "--test-fraction", "0.95"], ["--test-fraction", "at least 2"]),
     ("train-seed-negative", [*TRAIN, "--out", "new", "--seed", "-1"], ["--seed", "from 0"]),

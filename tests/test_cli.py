@@ -86,3 +86,18 @@ def test_module_entry_point_exits_2_without_traceback(tmp_path):
 def test_doctor_prints_widget_versions(capsys):
     code, out, _ = run(capsys, "doctor")
     assert code == 0 and "ipywidgets" in out and "jupyterlab_widgets" in out and "VS Code" in out
+
+
+def test_k_fold_training_then_one_evaluate_over_the_folds(capsys, tiny_dataset, tmp_path):
+    out = tmp_path / "cv"
+    code, text, _ = run(capsys, "train", "--data", str(tiny_dataset), "--model", "fcn", "--epochs", "1",
+                        "--batches-per-epoch", "1", "--batch-size", "2", "--folds", "3", "--out", str(out))
+    assert code == 0 and "fold 3 of 3" in text and "fold*/best.pt" in text
+    checkpoints = sorted(str(p) for p in out.glob("fold*/best.pt"))
+    assert len(checkpoints) == 3
+    code, text, _ = run(capsys, "evaluate", "--checkpoint", *checkpoints, "--json")
+    result = json.loads(text)
+    assert code == 0 and [r["n_images"] for r in result["runs"]] == [4, 4, 4]  # every image tested once
+    assert result["over_runs"]["0.25"]["n"] == 3
+    code, text, _ = run(capsys, "evaluate", "--checkpoint", *checkpoints)
+    assert code == 0 and "over the 3 checkpoints" in text

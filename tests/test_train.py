@@ -18,7 +18,7 @@ TINY = dict(epochs=2, batches_per_epoch=2, batch_size=2, test_fraction=0.2, val_
 
 
 def tiny_config(data, **overrides):
-    return TrainConfig(data=str(data), model="fcn", **(TINY | overrides))
+    return TrainConfig(data=str(data), **(TINY | {"model": "fcn"} | overrides))
 
 
 def weights(path):
@@ -149,3 +149,45 @@ def test_two_process_ddp_ends_with_identical_weights(tiny_dataset, tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     digests = json.loads((tmp_path / "ddp" / "history.json").read_text())["ddp_weight_digests"]
     assert len(digests) == 2 and digests[0] == digests[1]
+
+
+def test_the_split_depends_on_split_seed_only(tiny_dataset):
+    ids = lambda config: [[s.id for s in part] for part in make_splits(config)]  # noqa: E731
+    assert ids(tiny_config(tiny_dataset, seed=0)) == ids(tiny_config(tiny_dataset, seed=1))
+    assert ids(tiny_config(tiny_dataset, split_seed=1)) != ids(tiny_config(tiny_dataset))
+
+
+def test_no_test_split_and_k_folds(tiny_dataset):
+    train_s, val_s, test_s = make_splits(tiny_config(tiny_dataset, test_fraction=0))
+    assert test_s == [] and len(train_s) + len(val_s) == 12
+    tests = [make_splits(tiny_config(tiny_dataset, folds=3, fold=k))[2] for k in range(3)]
+    ids = [s.id for part in tests for s in part]
+    assert sorted(ids) == sorted(set(ids)) and len(ids) == 12  # every image tested exactly once
+    for k, part in enumerate(tests):
+        train_s, val_s, _ = make_splits(tiny_config(tiny_dataset, folds=3, fold=k))
+        assert not {s.id for s in part} & {s.id for s in train_s + val_s}
+    with pytest.raises(InputError, match="fold"):
+        train(tiny_config(tiny_dataset, folds=3, fold=3), "unused", progress=False)
+
+
+def test_init_starts_from_the_given_weights(tiny_dataset, tmp_path):
+    train(tiny_config(tiny_dataset, epochs=1), tmp_path / "a", progress=False)
+    model = build_model("fcn")
+    train_module.initial_weights(model, tiny_config(tiny_dataset, init=str(tmp_path / "a" / "last.pt")))
+    a = weights(tmp_path / "a" / "last.pt")
+    assert all(torch.equal(model.state_dict()[k], a[k]) for k in a)
+    with pytest.raises(InputError, match="holds a fcn model"):
+        train_module.initial_weights(build_model("agn"), tiny_config(tiny_dataset, model="agn",
+                                                                        init=str(tmp_path / "a" / "last.pt")))
+
+
+def test_attention_loss_trains_the_gates_and_is_recorded(tiny_dataset, tmp_path):
+    plain = tiny_config(tiny_dataset, model="agn")
+    supervised = tiny_config(tiny_dataset, model="agn", attention_loss=0.5)
+    epochs = []
+    train(plain, tmp_path / "plain", progress=False)
+    train(supervised, tmp_path / "att", progress=False, on_epoch=epochs.append)
+    a, b = weights(tmp_path / "plain" / "last.pt"), weights(tmp_path / "att" / "last.pt")
+    assert not torch.equal(a["gate1.psi.weight"], b["gate1.psi.weight"])
+    assert read_checkpoint(tmp_path / "att" / "best.pt")["config"]["attention_loss"] == 0.5
+    assert [e["epoch"] for e in epochs] == [1, 2]

@@ -1,0 +1,31 @@
+"""Results over several runs: the spread, and comparisons that call a gap inside it noise."""
+
+import pytest
+
+from agn_lite.evaluate import compare_runs, spread, summarise_runs
+
+
+def result(*accuracies):
+    return {"accuracy": {"0.25": accuracies[0], "0.30": accuracies[1]}}
+
+
+def test_spread_against_hand_numbers():
+    s = spread([70.0, 76.0, 72.0])
+    assert s == {"n": 3, "mean": pytest.approx(72.6667, abs=1e-4), "sd": pytest.approx(3.0551, abs=1e-4),
+                 "min": 70.0, "max": 76.0}
+    assert spread([5.0])["sd"] == 0.0
+
+
+def test_summaries_are_percent_per_threshold():
+    summary = summarise_runs([result(0.7, 0.5), result(0.8, 0.6)])
+    assert summary["0.25"]["mean"] == pytest.approx(75.0) and summary["0.30"]["min"] == pytest.approx(50.0)
+
+
+def test_a_gap_inside_the_spread_is_called_noise():
+    a = summarise_runs([result(0.70, 0.50), result(0.76, 0.60), result(0.72, 0.52)])
+    b = summarise_runs([result(0.66, 0.40), result(0.74, 0.42), result(0.68, 0.44)])
+    text = compare_runs("AGN", a, "FCN", b)
+    assert "over 3 run(s) each" in text
+    assert "J 0.25: 72.7 vs 69.3, within the spread (no evidence either way)" in text
+    assert "J 0.30: 54.0 vs 42.0, AGN better, beyond the spread" in text
+    assert "J 0.30: 42.0 vs 54.0, FCN better, beyond the spread" in compare_runs("AGN", b, "FCN", a)
