@@ -10,25 +10,33 @@ each the median over ``runs`` repetitions after a warm-up:
 
 Models run as ``predict`` runs them: BatchNorm folded into the convolutions.
 
-The input is a crop of a synthetic sample, so the post-processing sees realistic
-maps. AGN and FCN use the shipped weights when present; GG-CNN is randomly
-initialised (its speed does not depend on its weights).
+The input is the image-centred crop of one synthetic scene (rendered in memory, no
+dataset needed), so the post-processing sees realistic maps. AGN and FCN use the
+shipped weights when present; GG-CNN is randomly initialised (its speed does not
+depend on its weights).
+
+``bench --train`` (:func:`training_speed`) times the training loop itself: steps per
+second at batch 8, 224 x 224, *data included* (crops, augmentation, target maps), run
+by the same code as ``train`` on a small generated set.
 """
 
 from __future__ import annotations
 
 import platform
 import statistics
+import tempfile
 import time
 
 import cv2
 import torch
 
 from .checkpoint import WEIGHTS_DIR, load_model
-from .data import GraspDataset, preprocess
+from .cornell import find_cornell_samples
+from .data import GraspDataset, crop_transform, preprocess
 from .inference import fold_batchnorm, grasps_from_output, predict_maps
 from .models import MODEL_NAMES, build_model, count_parameters
-from .train import resolve_device
+from .synthetic import generate_dataset, render_scene
+from .train import TrainConfig, epoch_loader, resolve_device, training_step
 
 
 def device_name(device: str) -> str:
@@ -58,12 +66,9 @@ def _median_ms(fn, runs: int, warmup: int, sync) -> float:
 
 
 def _bench_crop():
-    from .synthetic import ensure_dataset
-    from .cornell import find_cornell_samples
-
-    dataset = GraspDataset(find_cornell_samples(ensure_dataset())[:1], crop="image_centre")
-    rgb, _ = dataset.images(0)
-    return rgb[128:352, 208:432].copy()  # the image-centred 224 x 224 crop
+    """The image-centred 224 x 224 crop of synthetic scene 0 (rendered in memory)."""
+    rgb = render_scene(0).rgb
+    return cv2.warpAffine(rgb, crop_transform((rgb.shape[1] / 2 - 0.5, rgb.shape[0] / 2 - 0.5), 224), (224, 224))
 
 
 def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:
@@ -104,3 +109,50 @@ def format_benchmark(result: dict) -> str:
         lines.append(f"{name:8s} {r['params']:8d} {r['forward_ms']:7.2f}ms {r['post_ms']:6.2f}ms "
                      f"{r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f}")
     return "\n".join(lines)
+
+
+def training_speed(device: str = "auto", steps: int = 60, warmup: int = 10, model: str = "agn",
+                   n_images: int = 16) -> dict:
+    """Training steps per second at the default batch size, data included, as ``train`` runs them.
+
+    A small synthetic set (``n_images``, generated into a temporary folder in about a
+    second) feeds the real loop: :func:`agn_lite.train.epoch_loader` (crops, augmentation,
+    target maps) and :func:`agn_lite.train.training_step` (forward, loss, backward,
+    Adam). Images are decoded once and cached, as in a real run after its first epoch.
+    Returns ``{"device", "model", "batch_size", "steps", "steps_per_s", "ms_per_step", "data_ms"}``;
+    ``data_ms`` is the part of a step spent preparing its batch.
+    """
+    device = resolve_device(device)
+    sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
+    with tempfile.TemporaryDirectory(prefix="agn-bench-") as folder:
+        generate_dataset(folder, n=n_images, progress=False)
+        config = TrainConfig(data=folder, model=model, batches_per_epoch=warmup + steps)
+        net = build_model(model).to(device, memory_format=torch.channels_last).train()
+        dataset = GraspDataset(find_cornell_samples(folder), augment=True, target_stride=net.output_stride)
+        for i in range(len(dataset)):
+            dataset.images(i)  # decode now: a real run caches its images after the first epoch
+        optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
+        batches = iter(epoch_loader(dataset, config, epoch=0))
+        data_time = 0.0
+        for step in range(warmup + steps):
+            if step == warmup:
+                sync()
+                start, data_time = time.perf_counter(), 0.0
+            t = time.perf_counter()
+            inputs, targets, _ = next(batches)
+            data_time += time.perf_counter() - t
+            training_step(net, optimiser, inputs.to(device), targets.to(device), config)
+        sync()
+        elapsed = time.perf_counter() - start
+    return {"device": device_name(device), "torch": torch.__version__, "model": model,
+            "batch_size": config.batch_size, "input": f"rgb {config.batch_size}x3x224x224", "steps": steps,
+            "steps_per_s": steps / elapsed, "ms_per_step": 1000 * elapsed / steps,
+            "data_ms": 1000 * data_time / steps}
+
+
+def format_training_speed(result: dict) -> str:
+    """The training benchmark in two lines."""
+    return (f"device: {result['device']}  (torch {result['torch']}, {result['steps']} steps)\n"
+            f"{result['model']} training, batch {result['batch_size']}, 224 x 224, data included: "
+            f"{result['steps_per_s']:.1f} steps/s ({result['ms_per_step']:.1f} ms per step, "
+            f"of which {result['data_ms']:.1f} ms preparing the batch)")

@@ -18,3 +18,30 @@ def test_benchmark_reports_every_model_and_stage():
         assert r["params"] > 0 and r["forward_ms"] > 0 and r["post_ms"] > 0
         assert r["end_to_end_ms"] >= r["post_ms"]
     assert "end-to-end" in format_benchmark(result)
+
+
+def test_training_speed_runs_the_training_loop_with_data():
+    from agn_lite.bench import format_training_speed, training_speed
+
+    result = training_speed(device="cpu", steps=2, warmup=1, n_images=4)
+    assert result["steps"] == 2 and result["batch_size"] == 8 and result["model"] == "agn"
+    assert result["steps_per_s"] > 0 and 0 < result["data_ms"] < result["ms_per_step"]
+    assert "steps/s" in format_training_speed(result) and "data included" in format_training_speed(result)
+
+
+def test_thread_policy(monkeypatch):
+    import torch
+
+    from agn_lite.threads import default_threads, use_threads
+
+    monkeypatch.setenv("AGN_LITE_THREADS", "3")
+    assert default_threads() == 3
+    monkeypatch.delenv("AGN_LITE_THREADS")
+    monkeypatch.setenv("OMP_NUM_THREADS", "x")  # not a number: ignored
+    monkeypatch.setattr("os.cpu_count", lambda: 8)
+    assert default_threads() == 4
+    before = torch.get_num_threads()
+    try:
+        assert use_threads(2) == 2 and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
