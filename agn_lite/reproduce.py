@@ -1,17 +1,34 @@
-"""``python -m agn_lite reproduce``: the main job -- the paper's two tables, measured here.
+"""``python -m agn_lite reproduce``: the main job -- the paper's two tables, measured here, over seeds.
 
-Generates the synthetic set if needed, trains FCN and AGN under the same budget (same
-data, splits, epochs, batches, augmentation, seed) and GG-CNN on the same protocol with
-fewer batches (see ``BUDGETS``), evaluates each on the held-out
-test split under both crop protocols, benchmarks their speed, and writes
-``report.md`` with the paper's numbers beside ours, plus the training curves and
-grasp-map figures. A run folder that already holds a finished model is reused, and
-an interrupted one resumes, so no work is lost.
+Generates the synthetic set if needed, then trains on the same data, splits and budget:
+
+* **FCN** and **AGN** -- the paper's comparison -- each with seeds 0, 1 and 2 (the seed
+  sets initialisation, augmentation and batch order; every run is scored on the same
+  held-out test images);
+* **AGN+att** -- the AGN trained with the kit's attention loss (``--attention-loss``,
+  an extension, not the paper's method), same seeds;
+* **GG-CNN**, one seed, with fewer batches per epoch (``BUDGETS``): it costs ~12x more
+  per step on a CPU, so its row is a lower bound, and the report says so.
+
+On a CPU the runs go in parallel, one process per core with one thread each (measured
+here: two single-thread processes do more work than one process with two threads, and
+do not collapse when the machine is busy); on a GPU one after another. Each model is
+evaluated on the test split under both crop protocols; the report gives, per model, the
+mean, standard deviation and range over the seeds, says in words whether AGN vs FCN is
+beyond that spread, measures what the gates attend to (α inside the labels vs
+elsewhere), runs the fair gates-off ablation, times inference and training and, on the
+kit's synthetic set, bounds what any model could score on its labels
+(:func:`~agn_lite.synthetic.label_ceiling`). Every number of the report is also in
+``results.json``. A run folder that holds a finished
+run is reused and an interrupted one resumes, so no work is lost.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
+import multiprocessing
+import os
 from pathlib import Path
 
 import matplotlib
@@ -20,145 +37,323 @@ matplotlib.use("Agg")  # the report is written to files, with or without a displ
 
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
+from tqdm.auto import tqdm  # noqa: E402
 
 from . import paper  # noqa: E402
-from .bench import benchmark  # noqa: E402
-from .checkpoint import load_model, read_checkpoint  # noqa: E402
-from .data import GraspDataset  # noqa: E402
-from .evaluate import evaluate_model  # noqa: E402
+from .attention import alpha_statistics, gate_mode  # noqa: E402
+from .bench import benchmark, training_speed  # noqa: E402
+from .checkpoint import load_model, read_checkpoint, write_json  # noqa: E402
+from .data import CROPS, GraspDataset  # noqa: E402
+from .errors import InputError  # noqa: E402
+from .evaluate import compare_runs, evaluate_model, summarise_runs  # noqa: E402
 from .grasp import GraspRectangle  # noqa: E402
 from .inference import predict_maps  # noqa: E402
 from .plotting import overlay_attention, plot_comparison, plot_history, to_display  # noqa: E402
+from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
+from .threads import use_threads  # noqa: E402
 from .train import TrainConfig, make_splits, train  # noqa: E402
 
-MODELS = ("fcn", "agn", "ggcnn")
-# FCN and AGN get the same budget. GG-CNN costs ~12x more per training step on a CPU
-# (full-resolution 32-channel transposed convolutions), so within the 15-minute job it
-# gets fewer batches per epoch; the report says so. Quick mode is a ~2-minute smoke test.
-BUDGETS = {
-    "full": dict(epochs=30, batches_per_epoch=50, ggcnn_batches_per_epoch=10, bench_runs=200),
-    "quick": dict(epochs=3, batches_per_epoch=5, ggcnn_batches_per_epoch=2, bench_runs=30, max_images=60),
+#: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
+MODELS = {
+    "fcn": dict(model="fcn"),
+    "agn": dict(model="agn"),
+    "agn+att": dict(model="agn", attention_loss=0.5),
+    "ggcnn": dict(model="ggcnn"),
 }
+LABELS = {"fcn": "FCN", "agn": "AGN", "agn+att": "AGN+att (kit extension)", "ggcnn": "GG-CNN"}
+# Full: the training defaults for FCN and AGN. Quick: a ~2-minute smoke test, not a result.
+BUDGETS = {
+    "full": dict(seeds=(0, 1, 2), ggcnn_seeds=(0,), ggcnn_batches_per_epoch=10, bench_runs=200, train_steps=60,
+                 ceiling_resamples=20),
+    "quick": dict(seeds=(0, 1), ggcnn_seeds=(0,), ggcnn_batches_per_epoch=2, bench_runs=30, train_steps=10,
+                  ceiling_resamples=2, epochs=3, batches_per_epoch=5, max_images=60),
+}
+_RUN_SETTINGS = ("seeds", "ggcnn_seeds", "ggcnn_batches_per_epoch", "bench_runs", "train_steps", "ceiling_resamples")
 
 
-def _train_or_reuse(config: TrainConfig, run_dir: Path, device: str) -> dict:
+def _jobs(data_dir: str, budget: dict) -> dict:
+    """``{run name: TrainConfig}``, e.g. ``"agn_seed1"``: every training run of the comparison."""
+    common = {k: v for k, v in budget.items() if k not in _RUN_SETTINGS}
+    jobs = {}
+    for name, settings in MODELS.items():
+        seeds = budget["ggcnn_seeds"] if name == "ggcnn" else budget["seeds"]
+        for seed in seeds:
+            config = TrainConfig(data=data_dir, seed=seed, **(common | settings))
+            if name == "ggcnn":
+                config.batches_per_epoch = budget["ggcnn_batches_per_epoch"]
+            jobs[f"{name}_seed{seed}"] = config
+    return jobs
+
+
+def _state(config: TrainConfig, run_dir: Path) -> str:
+    """``"done"``, ``"resume"`` or ``"new"`` for the run in ``run_dir``; another run there is an error."""
     last = run_dir / "last.pt"
-    if last.is_file():
-        payload = read_checkpoint(last)
-        same = all(payload["config"].get(k) == v for k, v in vars(config).items() if k != "extra")
-        if same and payload["epoch"] >= config.epochs:
-            print(f"{config.model}: reusing the finished run in {run_dir}")
-            return json.loads(payload["history"])
-        if same:
-            print(f"{config.model}: resuming {run_dir} from epoch {payload['epoch']}")
-            return train(config, run_dir, device=device, resume=True)
-    print(f"training {config.model} ({config.epochs} epochs x {config.batches_per_epoch} batches)")
-    return train(config, run_dir, device=device)
+    if not last.is_file():
+        return "new"  # at most a best.pt from an interrupted first epoch: nothing worth keeping
+    old = read_checkpoint(last)["config"]
+    changed = [k for k, v in vars(config).items() if k != "extra" and old.get(k) != v]
+    if changed:
+        raise InputError(f"'{run_dir}' holds a run with other settings ({', '.join(changed)}): "
+                         f"use another --out, or delete that folder to retrain it")
+    return "done" if read_checkpoint(last)["epoch"] >= config.epochs else "resume"
+
+
+def _train_job(config: TrainConfig, run_dir: str, device: str, state: str, threads: int, events=None) -> str:
+    """One training run, in a worker process or in this one; ``events`` gets the run's name after each epoch."""
+    if threads:
+        use_threads(threads)
+    name = Path(run_dir).name
+    on_epoch = (lambda record: events.put(name)) if events is not None else None
+    train(config, run_dir, device=device, resume=state == "resume", overwrite=state == "new", progress=False,
+          on_epoch=on_epoch)
+    return name
+
+
+def _train_all(jobs: dict, out_dir: Path, device: str) -> None:
+    """Train every unfinished job: in parallel on a CPU (a process per core), in turn on a GPU."""
+    todo = {}
+    for name, config in jobs.items():
+        state = _state(config, out_dir / name)
+        if state == "done":
+            print(f"{name}: reusing the finished run in {out_dir / name}")
+        else:
+            todo[name] = (config, state)
+            print(f"{name}: {'resuming' if state == 'resume' else 'training'} "
+                  f"({config.epochs} epochs x {config.batches_per_epoch} batches)")
+    if not todo:
+        return
+    epochs_left = sum(c.epochs - (read_checkpoint(out_dir / n / "last.pt")["epoch"] if s == "resume" else 0)
+                      for n, (c, s) in todo.items())
+    cores = os.cpu_count() or 1
+    workers = 1 if device.startswith("cuda") else min(cores, len(todo))
+    bar = tqdm(total=epochs_left, desc=f"training {len(todo)} runs, {workers} at a time", unit="epoch")
+    if workers == 1:
+        for name, (config, state) in todo.items():
+            _train_job(config, str(out_dir / name), device, state, threads=0, events=_Ticker(bar))
+        bar.close()
+        return
+    # spawn: a clean interpreter per worker (fork after torch has started its threads can hang)
+    context = multiprocessing.get_context("spawn")
+    with context.Manager() as manager, concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        events = manager.Queue()
+        futures = [pool.submit(_train_job, config, str(out_dir / name), device, state, max(1, cores // workers),
+                               events) for name, (config, state) in todo.items()]
+        pending = set(futures)
+        while pending:
+            done, pending = concurrent.futures.wait(pending, timeout=0.5)
+            while not events.empty():
+                events.get()
+                bar.update()
+            for future in done:
+                future.result()  # re-raises a worker's error here
+    bar.close()
+
+
+class _Ticker:
+    """Stands in for the event queue when the runs train in this process: each event ticks the bar."""
+
+    def __init__(self, bar):
+        self.bar = bar
+
+    def put(self, _name):
+        self.bar.update()
+
+
+def _evaluate_runs(jobs: dict, out_dir: Path) -> dict:
+    """Per run: accuracy on the test split under both crops and, for AGNs, α and the gate ablations."""
+    runs = {}
+    for name, config in jobs.items():
+        model, _ = load_model(out_dir / name / "best.pt")
+        test = make_splits(config)[2]
+        sets = {crop: GraspDataset(test, config.output_size, config.input, crop) for crop in CROPS}
+        run = {"model": config.model, "seed": config.seed, "attention_loss": config.attention_loss,
+               "accuracy": {crop: evaluate_model(model, sets[crop]) for crop in CROPS}}
+        if config.model == "agn":
+            run["alpha"] = alpha_statistics(model, sets["gt_centre"])
+            for mode in ("mean", "ones"):
+                with gate_mode(model, mode, 1, 2):
+                    run[f"gates_{mode}"] = evaluate_model(model, sets["gt_centre"])
+        runs[name] = run
+    return runs
+
+
+def _model_of(run_name: str) -> str:
+    return run_name.rsplit("_seed", 1)[0]
+
+
+def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: str = "auto") -> Path:
+    """Run the whole comparison and write ``out_dir/report.md`` and ``results.json``; return the report's path."""
+    out_dir = Path(out_dir)
+    data_dir = str(data or ensure_dataset())
+    budget = BUDGETS["quick" if quick else "full"]
+    jobs = _jobs(data_dir, budget)
+    for config in jobs.values():
+        config.validate()
+    make_splits(next(iter(jobs.values())))  # a wrong or too small data folder fails here, before any worker starts
+    _train_all(jobs, out_dir, device)
+    histories = {name: json.loads(read_checkpoint(out_dir / name / "last.pt")["history"]) for name in jobs}
+    runs = _evaluate_runs(jobs, out_dir)
+    summary = {model: {crop: summarise_runs([r["accuracy"][crop] for n, r in runs.items() if _model_of(n) == model])
+                       for crop in CROPS} for model in MODELS}
+    comparison = {crop: compare_runs("AGN", summary["agn"][crop], "FCN", summary["fcn"][crop]) for crop in CROPS}
+    print("measuring speed (inference, then training)")
+    speed = benchmark(device=device, runs=budget["bench_runs"], warmup=max(1, budget["bench_runs"] // 10))
+    train_speed = training_speed(device=device, steps=budget["train_steps"])
+    _figures(out_dir, histories, jobs)
+    first = histories[next(iter(jobs))]
+    marker = read_marker(Path(data_dir))  # the kit's synthetic set: how high can any model get on its labels?
+    ceiling = None if marker is None else label_ceiling(
+        [int(s.id) - FIRST_ID for s in make_splits(next(iter(jobs.values())))[2]], seed=marker["seed"],
+        resamples=budget["ceiling_resamples"])
+    results = {
+        "data": data_dir, "quick": quick, "budget": {k: list(v) if isinstance(v, tuple) else v
+                                                     for k, v in budget.items()},
+        "split": {"description": first["config"]["split_description"], "n_train": first["n_train"],
+                  "n_val": first["n_val"], "n_test": first["n_test"]},
+        "configs": {name: vars(config) for name, config in jobs.items()},
+        "runs": _without_images(runs),
+        "summary": summary, "agn_vs_fcn": comparison, "speed": speed, "training_speed": train_speed,
+        "label_ceiling": None if ceiling is None else {"lower": 100 * ceiling[0], "upper": 100 * ceiling[1]},
+    }
+    write_json(out_dir / "results.json", results)
+    report = out_dir / "report.md"
+    report.write_text(_report(results))
+    return report
+
+
+def _without_images(value):
+    """``value`` with every per-image list dropped (those stay out of results.json)."""
+    if isinstance(value, dict):
+        return {k: _without_images(v) for k, v in value.items() if k != "images"}
+    return value
+
+
+def _figures(out_dir: Path, histories: dict, jobs: dict) -> None:
+    """curves.png (every run), grasp_maps.png (FCN vs AGN, seed 0), attention.png (AGN vs AGN+att α)."""
+    plot_history({name.replace("_seed", " s"): h for name, h in histories.items()})
+    plt.gcf().savefig(out_dir / "curves.png", dpi=110, bbox_inches="tight")
+    plt.close("all")
+    config = next(iter(jobs.values()))
+    dataset = GraspDataset(make_splits(config)[2][:3], config.output_size, config.input)
+    items = [dataset[i] for i in range(len(dataset))]
+    inputs = torch.stack([x for x, _, _ in items])
+    images = [to_display(x.numpy()) for x in inputs]
+    truths = [[GraspRectangle(c) for c in corners.numpy()] for _, _, corners in items]
+    seed = min(c.seed for c in jobs.values())
+    models = {name: load_model(out_dir / f"{name}_seed{seed}" / "best.pt")[0] for name in ("fcn", "agn", "agn+att")}
+    plot_comparison(images, truths, {LABELS[n]: predict_maps(models[n], inputs) for n in ("fcn", "agn")})
+    plt.gcf().savefig(out_dir / "grasp_maps.png", dpi=90, bbox_inches="tight")
+    plt.close("all")
+    fig, axes = plt.subplots(len(images), 4, figsize=(12, 3 * len(images)), squeeze=False)
+    for col, name in enumerate(("agn", "agn+att")):
+        with torch.inference_mode():
+            _, (alpha2, alpha1) = models[name](inputs, return_attention=True)
+        for row, image in enumerate(images):
+            for k, (gate, alpha) in enumerate(((1, alpha1), (2, alpha2))):
+                overlay_attention(axes[row][2 * col + k], image, alpha[row, 0].numpy(), stretch=False,
+                                  title=f"{LABELS[name].split(' (')[0]}: gate {gate} α (0..1)")
+    fig.savefig(out_dir / "attention.png", dpi=90, bbox_inches="tight")
+    plt.close("all")
+
+
+def _cell(s: dict) -> str:
+    """``mean ± sd (min–max)`` of one accuracy over seeds; the plain value for a single run."""
+    if s["n"] == 1:
+        return f"{s['mean']:.1f}"
+    return f"{s['mean']:.1f} ± {s['sd']:.1f} ({s['min']:.0f}–{s['max']:.0f})"
 
 
 def _pct(x) -> str:
     return "–" if x is None else f"{x:.1f}"
 
 
-def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: str = "auto") -> Path:
-    """Run the whole comparison and write ``out_dir/report.md``; return its path."""
-    from .synthetic import ensure_dataset
-
-    out_dir = Path(out_dir)
-    data_dir = str(data or ensure_dataset())
-    budget = BUDGETS["quick" if quick else "full"]
-    histories, results, models = {}, {}, {}
-    common = {k: v for k, v in budget.items() if k not in ("ggcnn_batches_per_epoch", "bench_runs")}
-    for name in MODELS:
-        config = TrainConfig(data=data_dir, model=name, **common)
-        if name == "ggcnn":
-            config.batches_per_epoch = budget["ggcnn_batches_per_epoch"]
-        histories[name] = _train_or_reuse(config, out_dir / name, device)
-        models[name], _ = load_model(out_dir / name / "best.pt")
-        test = make_splits(config)[2]
-        results[name] = {crop: evaluate_model(models[name], GraspDataset(test, crop=crop))
-                         for crop in ("gt_centre", "image_centre")}
-    speed = benchmark(device=device, runs=budget["bench_runs"], warmup=max(1, budget["bench_runs"] // 10))
-    _figures(out_dir, histories, models, make_splits(TrainConfig(data=data_dir, **common))[2])
-    report = out_dir / "report.md"
-    report.write_text(_report(data_dir, quick, budget, histories, results, speed, histories["agn"]["config"]))
-    (out_dir / "results.json").write_text(json.dumps(
-        {"data": data_dir, "quick": quick, "budget": budget, "speed": speed,
-         "accuracy": {m: {c: {k: v for k, v in r.items() if k != "images"} for c, r in rs.items()}
-                      for m, rs in results.items()}}, indent=2))
-    return report
-
-
-def _figures(out_dir: Path, histories, models, test_samples):
-    plot_history({n.upper(): h for n, h in histories.items()})
-    plt.gcf().savefig(out_dir / "curves.png", dpi=110, bbox_inches="tight")
-    plt.close("all")
-    dataset = GraspDataset(test_samples[:3])
-    items = [dataset[i] for i in range(len(dataset))]
-    inputs = torch.stack([x for x, _, _ in items])
-    images = [to_display(x.numpy()) for x in inputs]
-    truths = [[GraspRectangle(c) for c in corners.numpy()] for _, _, corners in items]
-    plot_comparison(images, truths, {n.upper(): predict_maps(models[n], inputs) for n in ("fcn", "agn")})
-    plt.gcf().savefig(out_dir / "grasp_maps.png", dpi=90, bbox_inches="tight")
-    plt.close("all")
-    with torch.inference_mode():
-        _, alphas = models["agn"](inputs, return_attention=True)
-    fig, axes = plt.subplots(len(images), len(alphas), figsize=(3 * len(alphas), 3 * len(images)), squeeze=False)
-    for row, image in enumerate(images):
-        for col, alpha in enumerate(alphas):
-            overlay_attention(axes[row][col], image, alpha[row, 0].numpy(), title=f"gate {col + 1} attention")
-    fig.savefig(out_dir / "attention.png", dpi=90, bbox_inches="tight")
-    plt.close("all")
-
-
-def _report(data_dir, quick, budget, histories, results, speed, config) -> str:
+def _report(results: dict) -> str:
     cols = paper.JACCARD_COLUMNS
+    budget, split, summary, runs = results["budget"], results["split"], results["summary"], results["runs"]
+    config = results["configs"]["agn_seed0"] if "agn_seed0" in results["configs"] else next(
+        iter(results["configs"].values()))
+    n_test = split["n_test"]
     head = "| method | source | " + " | ".join(f"J > {j:.2f}" for j in cols) + " |"
     rule = "|" + "---|" * (len(cols) + 2)
+    seeds = ", ".join(str(s) for s in budget["seeds"])
     lines = [
         "# AGN-lite reproduction report", "",
-        f"Data: `{data_dir}`. {config['split_description']} split: "
-        f"{histories['agn']['n_train']} training, {histories['agn']['n_val']} validation (model selection), "
-        f"{histories['agn']['n_test']} test images (reported below, never used for selection).",
-        f"Budget: {budget['epochs']} epochs x {budget['batches_per_epoch']} batches of 8 augmented 224 x 224 crops "
-        f"for FCN and AGN alike; **GG-CNN only {budget['ggcnn_batches_per_epoch']} batches per epoch** (it is ~12x "
-        "slower per step on a CPU), so its numbers are a lower bound. Adam lr 0.001 with cosine decay, "
-        f"positive-pixel loss weight 10, seed 0.{' **QUICK MODE: a smoke test, not a result.**' if quick else ''}",
+        f"Data: `{results['data']}`. {split['description']} split: {split['n_train']} training, "
+        f"{split['n_val']} validation (model selection), {n_test} test images (reported below, never used for "
+        f"selection); one test image is {100 / max(n_test, 1):.1f} percentage points.",
+        f"Budget: {config['epochs']} epochs x {config['batches_per_epoch']} batches of {config['batch_size']} "
+        f"augmented {config['output_size']} x {config['output_size']} crops for FCN, AGN and AGN+att alike, "
+        f"seeds {seeds} each; **GG-CNN: seed {budget['ggcnn_seeds'][0]} only, {budget['ggcnn_batches_per_epoch']} "
+        "batches per epoch** (it is ~12x slower per step on a CPU), so its numbers are a lower bound. "
+        f"Adam lr {config['lr']:g}, {config['schedule']} schedule, positive-pixel loss weight "
+        f"{config['positive_weight']:g}."
+        + (" **QUICK MODE: a smoke test, not a result.**" if results["quick"] else ""),
         "Rectangle metric: top-1 grasp, angle within 30 deg and IoU strictly above the threshold.",
+        "Measured cells: mean ± standard deviation over the seeds, (min–max) in brackets.",
         "", "**Paper** rows are copied from the paper (Cornell, image-wise). **Measured** rows were measured "
         "here by this run on the data above; they are not comparable to the paper's dataset.", "",
         "## Table I: accuracy (%) at each Jaccard threshold", "", head, rule,
     ]
     for method, row in paper.TABLE_I.items():
         lines.append(f"| {method} | paper | " + " | ".join(_pct(v) for v in row) + " |")
-    for crop, note in (("gt_centre", "crop on labels (standard, leaks position)"), ("image_centre", "image-centred crop")):
-        for name in MODELS:
-            acc = results[name][crop]["accuracy"]
-            lines.append(f"| {name.upper()} | measured, {note} | "
-                         + " | ".join(_pct(100 * acc[f"{j:.2f}"]) for j in cols) + " |")
+    for crop, note in (("gt_centre", "crop on labels (standard, leaks position)"),
+                       ("image_centre", "image-centred crop")):
+        for model in MODELS:
+            s = summary[model][crop]
+            lines.append(f"| {LABELS[model]} | measured, {note}, {s['0.25']['n']} seed(s) | "
+                         + " | ".join(_cell(s[f"{j:.2f}"]) for j in cols) + " |")
+    if results["label_ceiling"]:
+        c = results["label_ceiling"]
+        lines += ["", f"**How high can any model get here?** The synthetic labeller marks a random sample of each "
+                  f"object's feasible grasps, so a well-placed grasp can miss every label. Redrawing the test "
+                  f"images' labels (`agn_lite.synthetic.label_ceiling`): the single most often labelled grasp per "
+                  f"image scores between {c['lower']:.1f}% (chosen on some redraws, scored on others) and "
+                  f"{c['upper']:.1f}% (chosen and scored on the same) at J > 0.25."]
+    lines += ["", "## Does attention help here?", "",
+              *[f"- {crop}: {results['agn_vs_fcn'][crop]}" for crop in CROPS],
+              "", "A difference counts as beyond the spread only when every seed of one model beats every seed "
+              "of the other; with a few seeds and "
+              f"{n_test} test images, anything less is noise.", "",
+              "## What the gates attend to", "",
+              "Mean α on the pixels inside the positive labels and elsewhere, over the test images (gt_centre "
+              "crops); ratio > 1: the gate passes more where the grasps are. AGN+att is trained with the kit's "
+              "attention loss (an extension, not the paper's method). *Gates α := mean*: every α replaced by "
+              "its own mean over the image -- the same overall scaling with no \"where\" left (the fair "
+              "ablation); *α := 1*: the gates switched off, which also rescales the features.", "",
+              "| run | gate 1 inside / elsewhere (ratio) | gate 2 inside / elsewhere (ratio) | accuracy J>0.25 "
+              "| gates α := mean | gates α := 1 |", "|---|---|---|---|---|---|"]
+    for name, run in runs.items():
+        if "alpha" not in run:
+            continue
+        g = [run["alpha"][f"gate{k}"] for k in (1, 2)]
+        lines.append(f"| {name} | " + " | ".join(f"{x['inside']:.2f} / {x['elsewhere']:.2f} ({x['ratio']:.2f})"
+                                                  for x in g)
+                     + f" | {100 * run['accuracy']['gt_centre']['accuracy']['0.25']:.1f}"
+                     f" | {100 * run['gates_mean']['accuracy']['0.25']:.1f}"
+                     f" | {100 * run['gates_ones']['accuracy']['0.25']:.1f} |")
+    speed, tspeed = results["speed"], results["training_speed"]
     lines += ["", "## Table II: accuracy and speed", "",
               f"Speed measured here with `python -m agn_lite bench` on **{speed['device']}** (batch 1, 224 x 224, "
-              "median): end-to-end = preprocess + forward + post-processing. The paper's fps are on its GPU.", "",
+              "median): end-to-end = preprocess + forward + post-processing. The paper's fps are on its GPU. "
+              "Accuracy: mean over the seeds, gt_centre.", "",
               "| method | source | accuracy (%) | fps | params | forward ms | post ms | end-to-end ms |",
               "|---|---|---|---|---|---|---|---|"]
     for method, (acc, fps) in paper.TABLE_II.items():
         lines.append(f"| {method} | paper | {_pct(acc)} | {fps if fps is not None else '–'} | | | | |")
-    for name in MODELS:
-        s, acc = speed["models"][name], results[name]["gt_centre"]["accuracy"]["0.25"]
-        lines.append(f"| {name.upper()} | measured | {100 * acc:.1f} | {1000 / s['end_to_end_ms']:.1f} | {s['params']} "
+    for model in ("fcn", "agn", "ggcnn"):
+        s, acc = speed["models"][model], summary[model]["gt_centre"]["0.25"]["mean"]
+        lines.append(f"| {LABELS[model]} | measured | {acc:.1f} | {1000 / s['end_to_end_ms']:.1f} | {s['params']} "
                      f"| {s['forward_ms']:.2f} | {s['post_ms']:.2f} | {s['end_to_end_ms']:.2f} |")
-    lines += ["", "## Does attention help here?", ""]
-    for crop in ("gt_centre", "image_centre"):
-        agn, fcn = results["agn"][crop]["accuracy"], results["fcn"][crop]["accuracy"]
-        verdict = ", ".join(f"J {j}: AGN {100 * agn[j]:.1f} vs FCN {100 * fcn[j]:.1f} "
-                            f"({'better' if agn[j] > fcn[j] else 'equal' if agn[j] == fcn[j] else 'worse'})"
-                            for j in agn)
-        wins = all(agn[j] > fcn[j] for j in agn)
-        lines.append(f"- {crop}: {'AGN beats FCN at every threshold' if wins else 'AGN does NOT beat FCN at every threshold'}"
-                     f" — {verdict}.")
-    lines += ["", f"With {histories['agn']['n_test']} test images one image is "
-              f"{100 / max(histories['agn']['n_test'], 1):.1f} percentage points: small differences are noise.",
-              "", "## Figures", "", "- `curves.png`: training loss and validation accuracy per epoch (the paper's Fig. 7)",
-              "- `grasp_maps.png`: FCN vs AGN quality maps and best grasps on test images (Fig. 3 vs Fig. 8)",
-              "- `attention.png`: AGN's attention coefficients per gate", ""]
+    lines += ["", f"Training (`python -m agn_lite bench --train`, {tspeed['device']}): "
+              f"{tspeed['steps_per_s']:.1f} steps/s at batch {tspeed['batch_size']}, data included.", "",
+              "## Every run", "", "| run | " + " | ".join(f"gt J>{j:.2f}" for j in cols) + " | image-centred J>0.25 |",
+              "|" + "---|" * (len(cols) + 2)]
+    for name, run in runs.items():
+        acc = run["accuracy"]
+        lines.append(f"| {name} | " + " | ".join(f"{100 * acc['gt_centre']['accuracy'][f'{j:.2f}']:.1f}" for j in cols)
+                     + f" | {100 * acc['image_centre']['accuracy']['0.25']:.1f} |")
+    lines += ["", "## Figures", "",
+              "- `curves.png`: training loss and validation accuracy per epoch, every run (the paper's Fig. 7)",
+              "- `grasp_maps.png`: FCN vs AGN quality maps and best grasps on test images, seed 0 (Fig. 3 vs Fig. 8)",
+              "- `attention.png`: α of both gates, AGN vs AGN+att, seed 0, on the absolute 0..1 scale", ""]
     return "\n".join(lines)

@@ -79,8 +79,8 @@ from . import checks
 from .errors import InputError
 from .grasp import Grasp, GraspRectangle, save_cornell_rectangles
 
-#: Images in the default set (about 135 objects), generated in 25-60 s on first use
-#: (about 375 MB on disk). Measured: AGN trained on 200 images reached 65% on the test
+#: Images in the default set (about 135 objects), generated in about 50 s on first use
+#: (141 MB on disk; measured on 2 CPU cores). Measured: AGN trained on 200 images reached 65% on the test
 #: split, on 500 images 82% -- the 7k-parameter net needs the variety.
 DEFAULT_N = 500
 #: Bump when the generator's output changes, so stale default sets are regenerated.
@@ -1041,8 +1041,9 @@ def _fits(shape, matrix, parallax) -> bool:
     return bool(pts[:, 0].min() > 40 and pts[:, 0].max() < 525 and pts[:, 1].min() > 138 and bottom < 466)
 
 
-def render_scene(index: int, seed: int = 0) -> Scene:
-    """Render image ``index`` of the set ``seed``: a function of ``(seed, index)`` only."""
+def _placed_object(index: int, seed: int):
+    """Image ``index``'s object, posed and rendered, and its positive labels: ``(spec, shape, matrix, layer,
+    positives, rng)``, ``rng`` left where the rest of the scene continues drawing from it."""
     j, _ = object_of_image(index, seed)
     spec = _make_object(seed, j)
     rng = _rng(seed, _IMAGE_STREAM, index)
@@ -1056,9 +1057,13 @@ def render_scene(index: int, seed: int = 0) -> Scene:
         layer = _render_object(shape, matrix, rng, spec["tex_seed"], parallax)
         positives = _label_positives(shape, matrix, layer, rng)
         if len(positives) >= 2:
-            break
-    else:  # pragma: no cover - every family has plenty of feasible grasps
-        raise RuntimeError(f"could not place object {spec['name']} with 2 feasible grasps")
+            return spec, shape, matrix, layer, positives, rng
+    raise RuntimeError(f"could not place object {spec['name']} with 2 feasible grasps")  # pragma: no cover
+
+
+def render_scene(index: int, seed: int = 0) -> Scene:
+    """Render image ``index`` of the set ``seed``: a function of ``(seed, index)`` only."""
+    spec, shape, matrix, layer, positives, rng = _placed_object(index, seed)
     negatives = _label_negatives(shape, matrix, layer, rng)
 
     rig_image, depth, table = _rig(seed, index // SESSION_LENGTH)
@@ -1093,6 +1098,34 @@ def render_scene(index: int, seed: int = 0) -> Scene:
     depth = depth - cv2.GaussianBlur(visible, (0, 0), 0.8) + _depth_noise(seed, index // SESSION_LENGTH, rng)
     depth = _sensor_depth(depth, visible, (x0, y0, ww, hh), positives, rng)
     return Scene(rgb, depth, positives, negatives, spec["name"], height, table)
+
+
+def label_ceiling(indices, seed: int = 0, resamples: int = 20) -> tuple[float, float]:
+    """Bounds on the best top-1 accuracy (J > 0.25) that *any* model can expect on images ``indices``.
+
+    The labeller marks a random sample of each object's feasible grasps (2-10 of them),
+    so a perfectly placed grasp can still miss every label of an image. For each image
+    the labels are drawn again ``2 * resamples`` times, and every grasp of the first
+    half (with the predicted length = width / 2 that the metric gives a network's) is
+    scored against the first half's label sets. The best one's score there is an upper
+    estimate (chosen and scored on the same draws); its score on the second half a lower
+    bound. Returns ``(lower, upper)``, each the mean over the images; ``reproduce``
+    reports them for the test split (about 1 s per image at ``resamples=20``).
+    """
+    from .metrics import best_iou  # noqa: PLC0415 (only this estimate scores grasps here)
+
+    lower, upper = [], []
+    for index in indices:
+        _, shape, matrix, layer, _, _ = _placed_object(int(index), seed)
+        draws = [_label_positives(shape, matrix, layer, _rng(seed, _IMAGE_STREAM, int(index), 1, k))
+                 for k in range(2 * resamples)]
+        pick, judge = draws[:resamples], draws[resamples:]
+        grasps = [Grasp(g.x, g.y, g.angle, g.width, g.width / 2) for r in sum(pick, []) for g in [r.to_grasp()]]
+        hits = [np.mean([best_iou(g, labels) > 0.25 for labels in pick]) for g in grasps]
+        best = grasps[int(np.argmax(hits))]
+        upper.append(max(hits))
+        lower.append(np.mean([best_iou(best, labels) > 0.25 for labels in judge]))
+    return float(np.mean(lower)), float(np.mean(upper))
 
 
 _NOISE_PAD = 64
@@ -1160,7 +1193,8 @@ def _marker(n: int, seed: int) -> dict:
     return {"generator": "agn_lite.synthetic", "version": GENERATOR_VERSION, "n": int(n), "seed": int(seed)}
 
 
-def _read_marker(folder: Path) -> dict | None:
+def read_marker(folder: Path) -> dict | None:
+    """The settings a synthetic set was generated with (``synthetic.json``), or None for other data."""
     try:
         return json.loads((folder / MARKER_NAME).read_text())
     except (OSError, ValueError):
@@ -1189,7 +1223,7 @@ def generate_dataset(out_dir, n: int = DEFAULT_N, seed: int = 0, progress: bool 
     out.mkdir(parents=True, exist_ok=True)
     old = sorted(out.glob("pcd*"))
     if old:
-        if _read_marker(out) is None:
+        if read_marker(out) is None:
             raise InputError(f"'{out}' already holds Cornell-format files (e.g. '{old[0].name}') that the "
                              f"generator did not write; choose an empty folder for the synthetic set")
         for path in old:
@@ -1248,7 +1282,7 @@ def ensure_dataset(path=None, n: int = DEFAULT_N, seed: int = 0, progress: bool 
     if path is None and os.environ.get(ENV_VAR):
         return default_data_dir()
     target = Path(path).expanduser() if path is not None else default_data_dir()
-    marker = _read_marker(target)
+    marker = read_marker(target)
     if marker == _marker(n, seed):
         return target
     if marker is None and target.is_dir() and any(target.iterdir()):
@@ -1264,7 +1298,7 @@ def ensure_dataset(path=None, n: int = DEFAULT_N, seed: int = 0, progress: bool 
         try:
             os.replace(tmp, target)
         except OSError:
-            if _read_marker(target) == _marker(n, seed):  # another process won the race
+            if read_marker(target) == _marker(n, seed):  # another process won the race
                 return target
             raise
         if old is not None:
