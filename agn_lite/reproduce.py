@@ -51,7 +51,7 @@ from .inference import predict_maps  # noqa: E402
 from .plotting import overlay_attention, plot_comparison, plot_history, to_display  # noqa: E402
 from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
 from .threads import use_threads  # noqa: E402
-from .train import TrainConfig, make_splits, train  # noqa: E402
+from .train import TrainConfig, make_splits, resolve_device, train  # noqa: E402
 
 #: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
 MODELS = {
@@ -85,17 +85,17 @@ def _jobs(data_dir: str, budget: dict) -> dict:
     return jobs
 
 
-def _state(config: TrainConfig, run_dir: Path) -> str:
-    """``"done"``, ``"resume"`` or ``"new"`` for the run in ``run_dir``; another run there is an error."""
+def _state(config: TrainConfig, run_dir: Path) -> tuple[str, int]:
+    """``("done" | "resume" | "new", epochs already trained)`` for ``run_dir``; another run there is an error."""
     last = run_dir / "last.pt"
     if not last.is_file():
-        return "new"  # at most a best.pt from an interrupted first epoch: nothing worth keeping
-    old = read_checkpoint(last)["config"]
-    changed = [k for k, v in vars(config).items() if k != "extra" and old.get(k) != v]
+        return "new", 0  # at most a best.pt from an interrupted first epoch: nothing worth keeping
+    payload = read_checkpoint(last)
+    changed = [k for k, v in vars(config).items() if k != "extra" and payload["config"].get(k) != v]
     if changed:
         raise InputError(f"'{run_dir}' holds a run with other settings ({', '.join(changed)}): "
                          f"use another --out, or delete that folder to retrain it")
-    return "done" if read_checkpoint(last)["epoch"] >= config.epochs else "resume"
+    return ("done" if payload["epoch"] >= config.epochs else "resume"), payload["epoch"]
 
 
 def _train_job(config: TrainConfig, run_dir: str, device: str, state: str, threads: int, events=None) -> str:
@@ -111,19 +111,18 @@ def _train_job(config: TrainConfig, run_dir: str, device: str, state: str, threa
 
 def _train_all(jobs: dict, out_dir: Path, device: str) -> None:
     """Train every unfinished job: in parallel on a CPU (a process per core), in turn on a GPU."""
-    todo = {}
+    todo, epochs_left = {}, 0
     for name, config in jobs.items():
-        state = _state(config, out_dir / name)
+        state, done = _state(config, out_dir / name)
         if state == "done":
             print(f"{name}: reusing the finished run in {out_dir / name}")
-        else:
-            todo[name] = (config, state)
-            print(f"{name}: {'resuming' if state == 'resume' else 'training'} "
-                  f"({config.epochs} epochs x {config.batches_per_epoch} batches)")
+            continue
+        todo[name] = (config, state)
+        epochs_left += config.epochs - done
+        print(f"{name}: {'resuming' if state == 'resume' else 'training'} "
+              f"({config.epochs} epochs x {config.batches_per_epoch} batches)")
     if not todo:
         return
-    epochs_left = sum(c.epochs - (read_checkpoint(out_dir / n / "last.pt")["epoch"] if s == "resume" else 0)
-                      for n, (c, s) in todo.items())
     cores = os.cpu_count() or 1
     workers = 1 if device.startswith("cuda") else min(cores, len(todo))
     bar = tqdm(total=epochs_left, desc=f"training {len(todo)} runs, {workers} at a time", unit="epoch")
@@ -184,6 +183,7 @@ def _model_of(run_name: str) -> str:
 def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: str = "auto") -> Path:
     """Run the whole comparison and write ``out_dir/report.md`` and ``results.json``; return the report's path."""
     out_dir = Path(out_dir)
+    device = resolve_device(device)  # "auto" on a GPU machine: one run after another on the GPU
     data_dir = str(data or ensure_dataset())
     budget = BUDGETS["quick" if quick else "full"]
     jobs = _jobs(data_dir, budget)

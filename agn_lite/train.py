@@ -81,7 +81,7 @@ class TrainConfig:
     fold: int = 0
     output_size: int = 224
     crop: str = "gt_centre"
-    positive_weight: float = 10.0  # see evaluate.grasp_loss; 1 = plain MSE
+    positive_weight: float = 10.0  # see loss.grasp_loss; 1 = plain MSE
     schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, or "constant"
     attention_loss: float = 0.0  # the kit's extension: weight of loss.attention_loss (0 = the paper's AGN)
     init: str | None = None  # start from this checkpoint's weights (fine-tuning), not from random ones
@@ -232,8 +232,8 @@ def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, c
     """One optimisation step on one batch; returns the loss.
 
     The loss compares the maps before the network's last (parameter-free) upsampling
-    with the targets averaged to that grid: the same signal as at full size, on 4x fewer
-    pixels (see :mod:`agn_lite.loss`).
+    with targets on that grid (the dataset draws them there: ``target_stride``); see
+    :mod:`agn_lite.loss`.
     """
     inputs = inputs.contiguous(memory_format=torch.channels_last)  # measured faster for thin convs on a CPU
     output, alphas = net(inputs, return_attention=True, upsample=False)
