@@ -160,11 +160,14 @@ class _Ticker:
 
 def _evaluate_runs(jobs: dict, out_dir: Path) -> dict:
     """Per run: accuracy on the test split under both crops and, for AGNs, α and the gate ablations."""
-    runs = {}
+    runs, datasets = {}, {}
     for name, config in jobs.items():
         model, _ = load_model(out_dir / name / "best.pt")
         test = make_splits(config)[2]
-        sets = {crop: GraspDataset(test, config.output_size, config.input, crop) for crop in CROPS}
+        key = (tuple(str(s.rgb) for s in test), config.output_size, config.input)  # the runs share their test split
+        if key not in datasets:  # so its images are read once
+            datasets[key] = {crop: GraspDataset(test, config.output_size, config.input, crop) for crop in CROPS}
+        sets = datasets[key]
         run = {"model": config.model, "seed": config.seed, "attention_loss": config.attention_loss,
                "accuracy": {crop: evaluate_model(model, sets[crop]) for crop in CROPS}}
         if config.model == "agn":

@@ -78,6 +78,7 @@ import numpy as np
 from . import checks
 from .errors import InputError
 from .grasp import Grasp, GraspRectangle, save_cornell_rectangles
+from .metrics import best_iou
 
 #: Images in the default set (about 135 objects), generated in about 50 s on first use
 #: (141 MB on disk; measured on 2 CPU cores). Measured: AGN trained on 200 images reached 65% on the test
@@ -1112,8 +1113,6 @@ def label_ceiling(indices, seed: int = 0, resamples: int = 20) -> tuple[float, f
     bound. Returns ``(lower, upper)``, each the mean over the images; ``reproduce``
     reports them for the test split (about 1 s per image at ``resamples=20``).
     """
-    from .metrics import best_iou  # noqa: PLC0415 (only this estimate scores grasps here)
-
     lower, upper = [], []
     for index in indices:
         _, shape, matrix, layer, _, _ = _placed_object(int(index), seed)
