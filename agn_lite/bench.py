@@ -32,7 +32,7 @@ import torch
 
 from .checkpoint import WEIGHTS_DIR, load_model
 from .cornell import find_cornell_samples
-from .data import GraspDataset, crop_transform, preprocess
+from .data import GraspDataset, crop_transform, image_centre, preprocess
 from .inference import fold_batchnorm, grasps_from_output, predict_maps
 from .models import MODEL_NAMES, build_model, count_parameters
 from .synthetic import generate_dataset, render_scene
@@ -68,7 +68,7 @@ def _median_ms(fn, runs: int, warmup: int, sync) -> float:
 def _bench_crop():
     """The image-centred 224 x 224 crop of synthetic scene 0 (rendered in memory)."""
     rgb = render_scene(0).rgb
-    return cv2.warpAffine(rgb, crop_transform((rgb.shape[1] / 2 - 0.5, rgb.shape[0] / 2 - 0.5), 224), (224, 224))
+    return cv2.warpAffine(rgb, crop_transform(image_centre(rgb.shape), 224), (224, 224))
 
 
 def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:

@@ -123,6 +123,12 @@ class Augmentation:
     max_shift: float = 20.0
 
 
+def image_centre(shape) -> np.ndarray:
+    """The ``(x, y)`` centre of an image of ``shape`` (H, W, ...), in pixel coordinates (pixel centres at integers)."""
+    height, width = shape[:2]
+    return np.array([width / 2 - 0.5, height / 2 - 0.5])
+
+
 def crop_transform(centre, output_size: int, rotation: float = 0.0, zoom: float = 1.0) -> np.ndarray:
     """The 2x3 affine map from image pixels to crop pixels.
 
@@ -215,8 +221,7 @@ class GraspDataset(torch.utils.data.Dataset):
         if self.crop == "gt_centre":
             return self.rectangles[index].reshape(-1, 2).mean(axis=0)
         rgb, depth = self.images(index)
-        height, width = (rgb if rgb is not None else depth).shape[:2]
-        return np.array([width / 2 - 0.5, height / 2 - 0.5])
+        return image_centre((rgb if rgb is not None else depth).shape)
 
     def transform(self, index: int) -> np.ndarray:
         """The 2x3 image -> crop transform for this draw: random when augmenting, fixed otherwise."""

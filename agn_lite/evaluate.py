@@ -65,7 +65,8 @@ def spread(values) -> dict:
 def summarise_runs(results: list[dict]) -> dict:
     """Accuracy in % over several runs (e.g. seeds), per Jaccard threshold: ``{"0.25": spread(...), ...}``.
 
-    ``results`` are :func:`evaluate_model` results of the runs on the same images.
+    ``results`` are :func:`evaluate_model` results (or summaries with an ``accuracy``
+    dict), e.g. seeds on one test split, or k folds each on its own.
     """
     return {j: spread(100 * r["accuracy"][j] for r in results) for j in results[0]["accuracy"]}
 
