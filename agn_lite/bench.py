@@ -22,7 +22,6 @@ by the same code as ``train`` on a small generated set.
 
 from __future__ import annotations
 
-import platform
 import statistics
 import tempfile
 import time
@@ -33,23 +32,11 @@ import torch
 from .checkpoint import WEIGHTS_DIR, load_model
 from .cornell import find_cornell_samples
 from .data import GraspDataset, crop_transform, image_centre, preprocess
+from .device import device_name, resolve_device
 from .inference import fold_batchnorm, grasps_from_output, predict_maps
 from .models import MODEL_NAMES, build_model, count_parameters
 from .synthetic import generate_dataset, render_scene
-from .train import TrainConfig, epoch_loader, resolve_device, training_step
-
-
-def device_name(device: str) -> str:
-    """A readable name: the GPU's, or the CPU model and the number of threads torch uses."""
-    if device.startswith("cuda"):
-        return torch.cuda.get_device_name(torch.device(device))
-    name = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            name = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return f"CPU: {name} ({torch.get_num_threads()} threads)"
+from .train import TrainConfig, epoch_loader, training_step
 
 
 def _median_ms(fn, runs: int, warmup: int, sync) -> float:

@@ -21,8 +21,9 @@ from pathlib import Path
 import torch
 
 from .checks import input_file
+from .data import INPUT_CHANNELS
 from .errors import InputError
-from .models import INPUT_CHANNELS, MODEL_NAMES, build_model
+from .models import MODEL_NAMES, build_model
 
 FORMAT = "agn-lite/1"
 WEIGHTS_DIR = Path(__file__).parent / "weights"

@@ -15,16 +15,28 @@ import sys
 import warnings
 from pathlib import Path
 
+import cv2
+
 from . import checks
+from .bench import benchmark, format_benchmark, format_training_speed, training_speed
+from .checkpoint import atomic_write, load_model, pretrained_path
+from .cornell import find_cornell_samples, load_images
+from .data import CROPS, GraspDataset
+from .device import resolve_device
+from .doctor import doctor
 from .errors import InputError
-from .metrics import JACCARDS
+from .evaluate import evaluate_model, summarise_runs
+from .inference import GraspDetector
+from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
+from .plotting import draw_grasps
+from .reproduce import reproduce
+from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
+from .train import CHOICES, TrainConfig, held_out_samples, train
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")  # what predict --out can write
 
 
 def _synth(args):
-    from .synthetic import generate_dataset
-
     generate_dataset(args.out, n=args.n, seed=args.seed)
     print(f"wrote {args.n} Cornell-format samples to {args.out}")
 
@@ -33,21 +45,12 @@ def _data_dir(path):
     """A user-given folder as is (a typo must fail, not fill with synthetic data), else the synthetic set."""
     if path:
         return path
-    from .synthetic import ensure_dataset
-
     return str(ensure_dataset())
 
 
 def _train(args):
-    from .train import TrainConfig, resolve_device, train
-
     resolve_device(args.device)
-    config = TrainConfig(data=args.data, model=args.model, input=args.input, epochs=args.epochs,
-                         batches_per_epoch=args.batches_per_epoch, batch_size=args.batch_size, lr=args.lr,
-                         seed=args.seed, split=args.split, test_fraction=args.test_fraction,
-                         val_fraction=args.val_fraction, crop=args.crop,
-                         positive_weight=args.positive_weight, schedule=args.schedule, split_seed=args.split_seed,
-                         attention_loss=args.attention_loss, init=args.init, folds=args.folds)
+    config = TrainConfig(**{name: getattr(args, name) for name in TRAIN_FLAGS})
     config.validate()  # before the synthetic set may be generated
     config.data = _data_dir(args.data)
     # k-fold cross-validation: one run per fold, OUT/fold1 ... OUT/foldK, each tested on its own fold
@@ -66,9 +69,6 @@ def _train(args):
 
 
 def _evaluate(args):
-    from .evaluate import summarise_runs
-    from .train import resolve_device
-
     for jaccard in args.jaccard:
         checks.between(jaccard, "--jaccard", 0, 1)
     checks.between(args.angle, "--angle", 0, 90, inclusive=True)
@@ -96,12 +96,6 @@ def _evaluate(args):
 
 def _evaluate_one(checkpoint, args, device) -> dict:
     """Evaluate one checkpoint as ``evaluate`` was asked to; return its summary dict."""
-    from .checkpoint import load_model
-    from .cornell import find_cornell_samples
-    from .data import GraspDataset
-    from .evaluate import evaluate_model
-    from .train import held_out_samples
-
     model, config = load_model(checkpoint, map_location=device)
     trained_on = config.get("data")  # None in checkpoints that do not record it
     # Without --data: the checkpoint's own data where it still is, else the kit's default set.
@@ -132,13 +126,6 @@ def _evaluate_one(checkpoint, args, device) -> dict:
 
 
 def _predict(args):
-    import cv2
-
-    from .checkpoint import atomic_write, pretrained_path
-    from .cornell import load_images
-    from .inference import GraspDetector
-    from .plotting import draw_grasps
-
     checks.count(args.n, "--n")
     if args.out:  # never over an input, never over an existing file unless asked
         checks.output_file(args.out, "--out", inputs=(args.image, args.depth), overwrite=args.overwrite,
@@ -175,9 +162,6 @@ def _predict(args):
 
 
 def _bench(args):
-    from .bench import benchmark, format_benchmark, format_training_speed, training_speed
-    from .train import resolve_device
-
     if args.runs is None:
         args.runs = 100 if args.train else 200
     checks.count(args.runs, "--runs")
@@ -191,9 +175,6 @@ def _bench(args):
 
 
 def _reproduce(args):
-    from .reproduce import reproduce
-    from .train import resolve_device
-
     resolve_device(args.device)
     checks.output_dir(args.out, "--out")
     report = reproduce(data=args.data, quick=args.quick, out_dir=args.out, device=args.device)
@@ -201,8 +182,6 @@ def _reproduce(args):
 
 
 def _doctor(args):
-    from .doctor import doctor
-
     doctor()
 
 
@@ -220,42 +199,53 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{message} (see '{self.prog} --help')")
 
 
+# The TrainConfig settings that are flags of `train`, with their help (defaults and choices come from TrainConfig).
+TRAIN_FLAGS = {
+    "data": "Cornell-format folder (default: the synthetic set, generated if missing)",
+    "model": None,
+    "input": None,
+    "epochs": None,
+    "batches_per_epoch": "an epoch = this many augmented batches",
+    "batch_size": None,
+    "lr": "learning rate (Adam)",
+    "split": None,
+    "test_fraction": "held out for 'evaluate', never trained on",
+    "val_fraction": "of the rest, for choosing best.pt",
+    "folds": "k-fold cross-validation: train k runs into OUT/fold1..k, each tested on its own fold",
+    "crop": None,
+    "seed": "initialisation, augmentation and batch order",
+    "split_seed": "which images are test and validation (the same for every --seed)",
+    "init": "start from this checkpoint's weights (fine-tuning)",
+    "attention_loss": "weight of the kit's attention supervision (an extension; 0 = the paper's AGN)",
+    "positive_weight": "weight of the pixels inside a grasp in the loss (1 = plain MSE)",
+    "schedule": "learning-rate schedule",
+}
+
+
+def _add_train_flags(parser: argparse.ArgumentParser) -> None:
+    """One ``--flag`` per entry of :data:`TRAIN_FLAGS`, typed and defaulted like its TrainConfig field."""
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    for name, help_text in TRAIN_FLAGS.items():
+        default = None if fields[name].default is dataclasses.MISSING else fields[name].default  # data: optional
+        kind = _text if default is None or isinstance(default, str) else type(default)  # None: a path
+        parser.add_argument("--" + name.replace("_", "-"), type=kind, default=default, choices=CHOICES.get(name),
+                            help=help_text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m agn_lite", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("synth", help="generate the synthetic Cornell-format dataset")
     p.add_argument("--out", type=_text, required=True)
-    p.add_argument("--n", type=int, default=500)
+    p.add_argument("--n", type=int, default=DEFAULT_N)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(run=_synth)
 
     p = sub.add_parser("train", help="train AGN, FCN or GG-CNN")
-    p.add_argument("--data", type=_text,
-                   help="Cornell-format folder (default: the synthetic set, generated if missing)")
-    p.add_argument("--model", choices=["agn", "fcn", "ggcnn"], default="agn")
-    p.add_argument("--epochs", type=int, default=30)
-    p.add_argument("--batches-per-epoch", type=int, default=50, help="an epoch = this many augmented batches")
+    _add_train_flags(p)
     p.add_argument("--out", type=_text, required=True, help="run folder for best.pt, last.pt and history.json")
-    p.add_argument("--input", choices=["rgb", "depth", "rgbd"], default="rgb")
-    p.add_argument("--split", choices=["image", "object"], default="image")
-    p.add_argument("--test-fraction", type=float, default=0.1, help="held out for 'evaluate', never trained on")
-    p.add_argument("--val-fraction", type=float, default=0.1, help="of the rest, for choosing best.pt")
-    p.add_argument("--folds", type=int, default=0,
-                   help="k-fold cross-validation: train k runs into OUT/fold1..k, each tested on its own fold")
-    p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
-    p.add_argument("--seed", type=int, default=0, help="initialisation, augmentation and batch order")
-    p.add_argument("--split-seed", type=int, default=0,
-                   help="which images are test and validation (the same for every --seed)")
-    p.add_argument("--init", type=_text, help="start from this checkpoint's weights (fine-tuning)")
-    p.add_argument("--attention-loss", type=float, default=0.0,
-                   help="weight of the kit's attention supervision (an extension; 0 = the paper's AGN)")
     p.add_argument("--device", type=_text, default="auto", help="auto, cpu or cuda")
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--positive-weight", type=float, default=10.0,
-                   help="weight of the pixels inside a grasp in the loss (1 = plain MSE)")
-    p.add_argument("--schedule", choices=["cosine", "constant"], default="cosine", help="learning-rate schedule")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     p.set_defaults(run=_train)
@@ -269,8 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="test: the checkpoint run's held-out test split; all: every sample in --data "
                         "(default: test on the checkpoint's own data, all on other data)")
     p.add_argument("--jaccard", type=float, nargs="+", default=list(JACCARDS))
-    p.add_argument("--angle", type=float, default=30.0, help="angle tolerance in degrees")
-    p.add_argument("--crop", choices=["gt_centre", "image_centre"], default="gt_centre")
+    p.add_argument("--angle", type=float, default=ANGLE_TOLERANCE_DEG, help="angle tolerance in degrees")
+    p.add_argument("--crop", choices=CROPS, default=TrainConfig.crop)
     p.add_argument("--device", type=_text, default="auto")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_evaluate)

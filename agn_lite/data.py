@@ -1,4 +1,6 @@
-"""From Cornell-format samples to training tensors: preprocessing, crops, augmentation, splits.
+"""From Cornell-format samples to training tensors: preprocessing, crops, augmentation.
+
+Splits of the samples are in :mod:`agn_lite.splits`.
 
 Introduced in notebook 02 (crops and augmentation) and used by notebook 03 (training).
 
@@ -11,7 +13,6 @@ Introduced in notebook 02 (crops and augmentation) and used by notebook 03 (trai
   its ground-truth rectangles in the crop's pixel frame. With ``augment=True`` one
   random affine transform (rotation, zoom, shift) moves image, depth and rectangles
   together, and the maps are drawn from the moved rectangles, so they stay exact.
-* :func:`split_samples` / :func:`k_folds` -- image-wise and object-wise splits.
 
 Crop centring (``crop=``):
 
@@ -37,7 +38,7 @@ from .errors import InputError
 from .grasp import GraspRectangle, describe_dropped, load_cornell_rectangles
 from .maps import draw_maps, encode
 
-INPUTS = ("rgb", "depth", "rgbd")
+INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}  # input mode -> channels of the network input
 CROPS = ("gt_centre", "image_centre")
 
 
@@ -55,8 +56,8 @@ def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, i
     Anything else raises :class:`~agn_lite.errors.InputError`.
     Introduced in notebook 02; the dataset, the evaluation and ``predict`` all use it.
     """
-    if input not in INPUTS:
-        raise InputError(f"input must be one of {', '.join(INPUTS)}; got {input!r}")
+    if input not in INPUT_CHANNELS:
+        raise InputError(f"input must be one of {', '.join(INPUT_CHANNELS)}; got {input!r}")
     channels = []
     if input in ("rgb", "rgbd"):
         if rgb is None:
@@ -165,8 +166,8 @@ class GraspDataset(torch.utils.data.Dataset):
     def __init__(self, samples: list[CornellSample], output_size: int = 224, input: str = "rgb",
                  crop: str = "gt_centre", augment: bool | Augmentation = False, cache: bool = True,
                  seed: int | None = None, warn: bool = True, target_stride: int = 1):
-        if input not in INPUTS:
-            raise InputError(f"input must be one of {', '.join(INPUTS)}; got {input!r}")
+        if input not in INPUT_CHANNELS:
+            raise InputError(f"input must be one of {', '.join(INPUT_CHANNELS)}; got {input!r}")
         if crop not in CROPS:
             raise InputError(f"crop must be one of {', '.join(CROPS)}; got {crop!r}")
         if not samples:
@@ -303,96 +304,3 @@ def check_datasets(*datasets: GraspDataset) -> None:
     summary = label_summary(*datasets)
     if summary:
         warnings.warn(summary, stacklevel=2)
-
-
-def _has_object_ids(samples: list[CornellSample]) -> bool:
-    return all(s.object_id is not None for s in samples)
-
-
-def _shuffled_objects(samples: list[CornellSample], rng: np.random.Generator) -> list[list[int]]:
-    """Sample indices grouped by ``object_id``, the groups in random order."""
-    groups: dict[str, list[int]] = {}
-    for i, s in enumerate(samples):
-        groups.setdefault(s.object_id, []).append(i)
-    groups_list = list(groups.values())
-    return [groups_list[i] for i in rng.permutation(len(groups_list))]
-
-
-def _pick(samples, test_indices):
-    test = set(test_indices)
-    return [s for i, s in enumerate(samples) if i not in test], [s for i, s in enumerate(samples) if i in test]
-
-
-def split_samples(samples: list[CornellSample], kind: str = "image", fraction: float = 0.1,
-                  seed: int = 0) -> tuple[list[CornellSample], list[CornellSample]]:
-    """Split into ``(train, test)`` with about ``fraction`` of the images in test.
-
-    * ``kind="image"``: images shuffled with ``seed`` (the paper's "image-wise" split).
-    * ``kind="object"``: no object on both sides. Objects come from ``object_id``
-      (the synthetic set records it) and are shuffled with ``seed``. Real Cornell
-      publishes no image -> object table; consecutive ids mostly show the same
-      object, so without ids the test set is the last contiguous block of ids (the
-      anchors' "object-wise" split). That is an approximation: say so when reporting
-      (:func:`split_description`).
-
-    Introduced in notebook 03.
-    """
-    if kind not in ("image", "object"):
-        raise InputError(f"split kind must be 'image' or 'object'; got {kind!r}")
-    if not 0 < fraction < 1:
-        raise InputError(f"split fraction must be between 0 and 1; got {fraction}")
-    if len(samples) < 2:
-        raise InputError(f"cannot split {len(samples)} sample(s) into train and test")
-    rng = np.random.default_rng(seed)
-    n_test = min(max(1, round(fraction * len(samples))), len(samples) - 1)  # neither side empty
-    if kind == "image":
-        return _pick(samples, rng.permutation(len(samples))[:n_test].tolist())
-    if not _has_object_ids(samples):
-        return _pick(samples, range(len(samples) - n_test, len(samples)))
-    groups = _shuffled_objects(samples, rng)
-    if len(groups) < 2:
-        raise InputError(f"an object-wise split (--split object) needs at least two objects; these "
-                         f"{len(samples)} samples show one (objects.csv)")
-    test: list[int] = []
-    for group in groups[:-1]:  # the last object always stays in train
-        if len(test) >= n_test:
-            break
-        test.extend(group)
-    return _pick(samples, test)
-
-
-def split_description(samples: list[CornellSample], kind: str) -> str:
-    """One line saying how a split was made, for reports and evaluation results."""
-    if kind == "image":
-        return "image-wise (shuffled images)"
-    if _has_object_ids(samples):
-        return "object-wise (grouped by recorded object id)"
-    return "object-wise approximation (contiguous image ids: no image->object table exists)"
-
-
-def k_folds(samples: list[CornellSample], k: int = 5, kind: str = "image", seed: int = 0):
-    """Yield ``(train, test)`` for each of ``k`` disjoint test folds that together cover every sample.
-
-    Train a fresh model per fold (TF-Grasp trains one network across all folds, so
-    each later fold has already seen its test images). Object-wise folds keep each
-    object in one fold: recorded objects are dealt largest first to the smallest
-    fold; without object ids the folds are contiguous blocks of ids.
-    """
-    if not 2 <= k <= len(samples):
-        raise InputError(f"k must be between 2 and the number of samples ({len(samples)}); got {k}")
-    if kind not in ("image", "object"):
-        raise InputError(f"split kind must be 'image' or 'object'; got {kind!r}")
-    rng = np.random.default_rng(seed)
-    if kind == "image":
-        folds = [part.tolist() for part in np.array_split(rng.permutation(len(samples)), k)]
-    elif not _has_object_ids(samples):
-        folds = [part.tolist() for part in np.array_split(np.arange(len(samples)), k)]
-    else:
-        groups = _shuffled_objects(samples, rng)
-        if len(groups) < k:
-            raise InputError(f"{len(groups)} objects cannot make {k} object-wise folds")
-        folds = [[] for _ in range(k)]
-        for group in sorted(groups, key=len, reverse=True):  # stable: ties keep the shuffled order
-            min(folds, key=len).extend(group)
-    for fold in folds:
-        yield _pick(samples, fold)

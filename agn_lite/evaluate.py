@@ -9,10 +9,10 @@ from .data import GraspDataset
 from .grasp import GraspRectangle
 from .inference import grasps_from_output, predict_maps
 from .loss import grasp_loss
-from .metrics import JACCARDS, best_iou, point_correct
+from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, best_iou, point_correct
 
 
-def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCARDS, angle_tol_deg: float = 30.0,
+def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCARDS, angle_tol_deg: float = ANGLE_TOLERANCE_DEG,
                    top_n: int = 1, batch_size: int = 16) -> dict:
     """Rectangle-metric accuracy of ``model`` on every image of ``dataset`` (never augmented).
 

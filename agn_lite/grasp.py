@@ -202,6 +202,32 @@ class GraspRectangle:
 # --- label files ----------------------------------------------------------------------
 
 
+def as_rectangle(item) -> GraspRectangle:
+    """``item`` as a :class:`GraspRectangle`: a :class:`Grasp` is converted, a rectangle returned as it is."""
+    return item.to_rectangle() if isinstance(item, Grasp) else item
+
+
+def polygon_mask(corners, shape) -> np.ndarray:
+    """Boolean mask of the pixels of ``shape`` whose centre lies inside a convex polygon.
+
+    Pixel ``(row, col)`` has its centre at ``(x, y) = (col, row)``. A centre is inside
+    when it is on the inner side of every edge (cross products of one sign), so either
+    corner orientation works; centres exactly on an edge count as inside.
+    """
+    corners = np.asarray(corners, dtype=float)
+    mask = np.zeros(shape[:2], bool)
+    x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int), 0)
+    x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 1, (shape[1], shape[0]))
+    if x0 >= x1 or y0 >= y1:
+        return mask
+    ys, xs = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]  # broadcast to the box's grid
+    edges = corners[[1, 2, 3, 0]] - corners
+    cross = (edges[:, 0, None, None] * (ys - corners[:, 1, None, None])
+             - edges[:, 1, None, None] * (xs - corners[:, 0, None, None]))
+    mask[y0:y1, x0:x1] = (cross >= 0).all(axis=0) | (cross <= 0).all(axis=0)
+    return mask
+
+
 def _parse_number_lines(path: Path, separator: str | None, n_fields: int) -> list[tuple[int, list[float]]]:
     """Read a text file of numeric rows; return ``(line_number, values)`` for non-blank lines."""
     input_file(path, "label file")

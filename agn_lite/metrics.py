@@ -21,15 +21,10 @@ import math
 import numpy as np
 
 from .errors import InputError
-from .grasp import Grasp, GraspRectangle, wrap_angle
-from .maps import polygon_mask
+from .grasp import as_rectangle, polygon_mask, wrap_angle
+from .paper import JACCARDS
 
-JACCARDS = (0.25, 0.30, 0.35, 0.40, 0.45)  # the paper's Table I columns
-
-
-def _as_rectangle(item) -> GraspRectangle:
-    return item.to_rectangle() if isinstance(item, Grasp) else item
-
+ANGLE_TOLERANCE_DEG = 30.0  # the rectangle metric's angle test
 
 def _as_list(pred) -> list:
     """Predictions as a list: ``None`` (no grasp found) is an empty one."""
@@ -48,7 +43,7 @@ def iou(a, b, method: str = "exact") -> float:
     """
     if method not in ("exact", "raster"):
         raise InputError(f"method must be 'exact' or 'raster', got {method!r}")
-    a, b = _as_rectangle(a), _as_rectangle(b)
+    a, b = as_rectangle(a), as_rectangle(b)
     if a.area == 0 or b.area == 0:  # the raster would count the pixels on a degenerate line
         return 0.0
     if method == "exact":
@@ -74,13 +69,13 @@ def match_table(pred, ground_truths, method: str = "exact") -> tuple[np.ndarray,
     The two arrays behind :func:`is_correct`; notebook 05 shows them to explain why
     an image passes or fails.
     """
-    pred = _as_rectangle(pred)
+    pred = as_rectangle(pred)
     ious = np.array([iou(pred, gt, method) for gt in ground_truths], dtype=float)
     angles = np.array([math.degrees(angle_difference(pred.angle, gt.angle)) for gt in ground_truths])
     return ious, angles
 
 
-def best_iou(pred, ground_truths, angle_tol_deg: float = 30.0, method: str = "exact") -> float:
+def best_iou(pred, ground_truths, angle_tol_deg: float = ANGLE_TOLERANCE_DEG, method: str = "exact") -> float:
     """The highest IoU over all (prediction, ground truth) pairs that pass the angle test; 0 if none.
 
     The rectangle metric in one number: an image is correct at threshold J exactly
@@ -93,7 +88,7 @@ def best_iou(pred, ground_truths, angle_tol_deg: float = 30.0, method: str = "ex
     return best
 
 
-def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float = 30.0,
+def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float = ANGLE_TOLERANCE_DEG,
                method: str = "exact") -> bool:
     """The rectangle metric for one image.
 
@@ -104,7 +99,7 @@ def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float 
     return best_iou(pred, ground_truths, angle_tol_deg, method) > jaccard
 
 
-def accuracy(predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float = 30.0,
+def accuracy(predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float = ANGLE_TOLERANCE_DEG,
              method: str = "exact") -> dict[float, float]:
     """Fraction of images whose prediction is correct, for each Jaccard threshold.
 
@@ -127,7 +122,7 @@ def point_correct(pred, ground_truths, max_distance: float = 20.0) -> bool:
     It ignores angle and width entirely, which is why the field moved to the
     rectangle metric; notebook 05 compares the two.
     """
-    return any(np.hypot(*(_as_rectangle(p).center - gt.center)) <= max_distance
+    return any(np.hypot(*(as_rectangle(p).center - gt.center)) <= max_distance
                for p in _as_list(pred) for gt in ground_truths)
 
 

@@ -40,12 +40,12 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from agn_lite.errors import InputError
-from agn_lite.threads import use_threads
+from .data import INPUT_CHANNELS
+from .device import use_threads
+from .errors import InputError
 
 use_threads()  # the kit's CPU thread policy, wherever its networks run (commands, notebooks, tests)
 
-INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}
 MODEL_NAMES = ("agn", "fcn", "ggcnn")
 
 

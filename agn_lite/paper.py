@@ -4,7 +4,7 @@ These are the paper's claims, copied from its Tables I and II: nothing here is
 measured by the kit. Accuracies in %, image-wise split on Cornell, rectangle metric.
 """
 
-JACCARD_COLUMNS = (0.25, 0.30, 0.35, 0.40, 0.45)
+JACCARDS = (0.25, 0.30, 0.35, 0.40, 0.45)  # the Jaccard thresholds of Table I's columns
 
 # Table I: accuracy (%) at each Jaccard threshold; None where the paper gives no number.
 TABLE_I = {

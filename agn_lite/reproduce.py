@@ -44,14 +44,14 @@ from .attention import alpha_statistics, gate_mode  # noqa: E402
 from .bench import benchmark, training_speed  # noqa: E402
 from .checkpoint import load_model, read_checkpoint, write_json  # noqa: E402
 from .data import CROPS, GraspDataset  # noqa: E402
+from .device import resolve_device, use_threads  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .evaluate import compare_runs, evaluate_model, summarise_runs  # noqa: E402
 from .grasp import GraspRectangle  # noqa: E402
 from .inference import predict_maps  # noqa: E402
 from .plotting import overlay_attention, plot_comparison, plot_history, to_display  # noqa: E402
 from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
-from .threads import use_threads  # noqa: E402
-from .train import TrainConfig, make_splits, resolve_device, train  # noqa: E402
+from .train import TrainConfig, train  # noqa: E402
 
 #: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
 MODELS = {
@@ -163,7 +163,7 @@ def _evaluate_runs(jobs: dict, out_dir: Path) -> dict:
     runs, datasets = {}, {}
     for name, config in jobs.items():
         model, _ = load_model(out_dir / name / "best.pt")
-        test = make_splits(config)[2]
+        test = config.splits()[2]
         key = (tuple(str(s.rgb) for s in test), config.output_size, config.input)  # the runs share their test split
         if key not in datasets:  # so its images are read once
             datasets[key] = {crop: GraspDataset(test, config.output_size, config.input, crop) for crop in CROPS}
@@ -192,7 +192,7 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     jobs = _jobs(data_dir, budget)
     for config in jobs.values():
         config.validate()
-    make_splits(next(iter(jobs.values())))  # a wrong or too small data folder fails here, before any worker starts
+    next(iter(jobs.values())).splits()  # a wrong or too small data folder fails here, before any worker starts
     _train_all(jobs, out_dir, device)
     histories = {name: json.loads(read_checkpoint(out_dir / name / "last.pt")["history"]) for name in jobs}
     runs = _evaluate_runs(jobs, out_dir)
@@ -206,7 +206,7 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     first = histories[next(iter(jobs))]
     marker = read_marker(Path(data_dir))  # the kit's synthetic set: how high can any model get on its labels?
     ceiling = None if marker is None else label_ceiling(
-        [int(s.id) - FIRST_ID for s in make_splits(next(iter(jobs.values())))[2]], seed=marker["seed"],
+        [int(s.id) - FIRST_ID for s in next(iter(jobs.values())).splits()[2]], seed=marker["seed"],
         resamples=budget["ceiling_resamples"])
     results = {
         "data": data_dir, "quick": quick, "budget": {k: list(v) if isinstance(v, tuple) else v
@@ -237,7 +237,7 @@ def _figures(out_dir: Path, histories: dict, jobs: dict) -> None:
     plt.gcf().savefig(out_dir / "curves.png", dpi=110, bbox_inches="tight")
     plt.close("all")
     config = next(iter(jobs.values()))
-    dataset = GraspDataset(make_splits(config)[2][:3], config.output_size, config.input)
+    dataset = GraspDataset(config.splits()[2][:3], config.output_size, config.input)
     items = [dataset[i] for i in range(len(dataset))]
     inputs = torch.stack([x for x, _, _ in items])
     images = [to_display(x.numpy()) for x in inputs]
@@ -271,7 +271,7 @@ def _pct(x) -> str:
 
 
 def _report(results: dict) -> str:
-    cols = paper.JACCARD_COLUMNS
+    cols = paper.JACCARDS
     budget, split, summary, runs = results["budget"], results["split"], results["summary"], results["runs"]
     config = results["configs"]["agn_seed0"] if "agn_seed0" in results["configs"] else next(
         iter(results["configs"].values()))

@@ -52,13 +52,19 @@ from tqdm.auto import tqdm
 
 from . import checks
 from .checkpoint import load_model, load_weights, save_checkpoint, write_json
-from .cornell import find_cornell_samples
-from .data import CROPS, INPUTS, GraspDataset, check_datasets, k_folds, split_description, split_samples
+from .data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
+from .device import resolve_device
 from .errors import InputError
 from .evaluate import evaluate_model
 from .loss import attention_loss, grasp_loss
 from .models import MODEL_NAMES, build_model, count_parameters
 from .runs import changed_settings, read_last_checkpoint, repair_history, run_folder
+from .splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
+
+SCHEDULES = ("cosine", "constant")
+# The settings that take one of a few names: TrainConfig.validate and the command line both read them here.
+CHOICES = {"model": MODEL_NAMES, "input": tuple(INPUT_CHANNELS), "split": SPLIT_KINDS, "crop": CROPS,
+           "schedule": SCHEDULES}
 
 
 @dataclass
@@ -95,9 +101,7 @@ class TrainConfig:
         Raises :class:`~agn_lite.errors.InputError` naming the first bad setting by its
         command-line flag and saying what was expected.
         """
-        choices = {"model": MODEL_NAMES, "input": INPUTS, "split": ("image", "object"), "crop": CROPS,
-                   "schedule": ("cosine", "constant")}
-        for name, allowed in choices.items():
+        for name, allowed in CHOICES.items():
             if getattr(self, name) not in allowed:
                 raise InputError(f"{_flag(name)}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         for name in ("epochs", "batches_per_epoch", "batch_size", "output_size"):
@@ -120,36 +124,14 @@ class TrainConfig:
             checks.count(self.max_images, "max_images", minimum=3)
         return self
 
+    def splits(self):
+        """``(train, val, test)`` sample lists of this run (:func:`agn_lite.splits.make_splits`)."""
+        return make_splits(self.data, **{name: getattr(self, name) for name in SPLIT_SETTINGS})
+
 
 def _flag(name: str) -> str:
     """The command-line flag of setting ``name``: ``batch_size`` -> ``--batch-size`` (output_size has none)."""
     return name if name == "output_size" else "--" + name.replace("_", "-")
-
-
-def make_splits(config: TrainConfig):
-    """``(train, val, test)`` sample lists, reproducible from the config alone.
-
-    They depend on ``split_seed``, never on ``seed``: runs that differ only in their
-    seed are scored on the same held-out images. ``test_fraction=0`` holds out no test
-    images (e.g. to train on a whole small real set; evaluate on other data). With
-    ``folds=k`` the test split is fold ``fold`` of :func:`~agn_lite.data.k_folds`: k runs
-    with folds 0 .. k-1 test every image exactly once.
-    """
-    samples = find_cornell_samples(config.data)[: config.max_images]
-    if len(samples) < 3:
-        raise InputError(f"'{config.data}' holds {len(samples)} sample(s): a run needs at least 3, one each for "
-                         f"training, validation and test")
-    if config.folds:
-        trainval, test = list(k_folds(samples, config.folds, config.split, config.split_seed))[config.fold]
-    elif config.test_fraction == 0:
-        trainval, test = samples, []
-    else:
-        trainval, test = split_samples(samples, config.split, config.test_fraction, config.split_seed)
-    if len(trainval) < 2:
-        raise InputError(f"--test-fraction {config.test_fraction} leaves {len(trainval)} of the {len(samples)} "
-                         f"samples in '{config.data}' for training and validation, which need at least 2")
-    train, val = split_samples(trainval, config.split, config.val_fraction, config.split_seed + 1)
-    return train, val, test
 
 
 def held_out_samples(config: dict, data) -> list:
@@ -158,10 +140,9 @@ def held_out_samples(config: dict, data) -> list:
     Used by ``evaluate --subset test`` and the notebooks: only the split settings matter.
     Checkpoints from before ``split_seed`` existed split with their ``seed``.
     """
-    keys = ("split", "test_fraction", "val_fraction", "folds", "fold", "max_images")
-    settings = {k: config[k] for k in keys if k in config}
+    settings = {k: config[k] for k in SPLIT_SETTINGS if k in config}  # the rest: TrainConfig's defaults
     settings["split_seed"] = config.get("split_seed", config.get("seed", 0))
-    return make_splits(TrainConfig(data=str(data), **settings))[2]
+    return TrainConfig(data=str(data), **settings).splits()[2]
 
 
 def epoch_indices(n_samples: int, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1) -> list[int]:
@@ -200,17 +181,6 @@ def _setup_distributed(device: str):
     backend = "nccl" if device.startswith("cuda") else "gloo"
     dist.init_process_group(backend)
     return dist.get_rank(), world
-
-
-def resolve_device(device: str = "auto") -> str:
-    """``auto`` -> ``cuda`` when a GPU is usable, else ``cpu`` (never a hard-coded ``cuda:0``)."""
-    if device == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise InputError(f"--device {device}: no CUDA GPU is available here (use --device cpu or auto)")
-    if device != "cpu" and not device.startswith("cuda"):
-        raise InputError(f"--device must be auto, cpu or cuda[:N]; got {device!r}")
-    return device
 
 
 def initial_weights(model: torch.nn.Module, config: TrainConfig) -> None:
@@ -270,7 +240,7 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
     if device == "cuda" and world > 1:
         device = f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}"
     torch.manual_seed(config.seed)
-    train_samples, val_samples, test_samples = make_splits(config)
+    train_samples, val_samples, test_samples = config.splits()
     model = build_model(config.model, config.input)
     dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True, warn=False,
                            target_stride=model.output_stride)  # targets on the grid of the maps the loss compares
@@ -329,6 +299,8 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
         if main:
             history["ddp_weight_digests"] = digests
             write_json(out_dir / "history.json", history)
+        del net  # DDP's reducer holds the process group: free it first, and leave together, so
+        dist.barrier()  # no process tears gloo down while the other still talks to it (an abort at exit)
         dist.destroy_process_group()
     return history
 

@@ -36,7 +36,7 @@ from agn_lite.metrics import iou, is_correct, point_correct
 from agn_lite.models import build_model
 from agn_lite.runs import LOCK_NAME
 from agn_lite.synthetic import generate_dataset
-from agn_lite.train import TrainConfig, make_splits, train
+from agn_lite.train import TrainConfig, train
 
 from .samples import write_sample
 
@@ -410,7 +410,7 @@ def test_an_unwritable_out_is_refused_before_any_work(tiny_dataset, tmp_path, mo
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(checks_module.tempfile, "TemporaryFile", no_write)  # as in a read-only folder
-    monkeypatch.setattr(train_module, "make_splits", lambda config: pytest.fail("the data was read first"))
+    monkeypatch.setattr(train_module, "make_splits", lambda *a, **k: pytest.fail("the data was read first"))
     for argv in (["train", "--data", tiny_dataset, *TINY, "--out", tmp_path / "run"],
                  ["synth", "--out", tmp_path / "set", "--n", "1"], ["reproduce", "--out", tmp_path / "rep"]):
         code, _, err = cli(capsys, *argv)
@@ -435,7 +435,7 @@ def test_a_read_only_out_folder_is_refused(tiny_dataset, tmp_path, capsys):
 
 
 def test_dropped_rectangles_are_one_warning_per_run_naming_the_files(tiny_dataset, tmp_path, capsys):
-    train_split, val_split, _ = make_splits(TrainConfig(data=str(tiny_dataset), **API_TINY))
+    train_split, val_split, _ = TrainConfig(data=str(tiny_dataset), **API_TINY).splits()
     files = [s.positives for s in (train_split[:2] + val_split[:1])]  # the training and validation sets
     rectangles = ["NaN NaN\n1 1\n2 2\n3 3\n", "1e308 0\n9 0\n9 9\n0 9\n", "0 0\n9 9\n9 0\n0 9\n"]
     for path, rectangle in zip(files, rectangles):  # non-finite, out of range, out of order

@@ -3,7 +3,8 @@ import pytest
 import torch
 
 from agn_lite.cornell import CornellSample, find_cornell_samples, load_rgb
-from agn_lite.data import GraspDataset, k_folds, preprocess, split_description, split_samples
+from agn_lite.data import GraspDataset, preprocess
+from agn_lite.splits import k_folds, split_description, split_samples
 from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp, GraspRectangle
 

@@ -32,7 +32,7 @@ def test_training_speed_runs_the_training_loop_with_data():
 def test_thread_policy(monkeypatch):
     import torch
 
-    from agn_lite.threads import default_threads, use_threads
+    from agn_lite.device import default_threads, use_threads
 
     monkeypatch.setenv("AGN_LITE_THREADS", "3")
     assert default_threads() == 3

@@ -5,7 +5,8 @@ import torch
 import torch.nn.functional as F
 
 from agn_lite.errors import InputError
-from agn_lite.models import (AGN, FCN, GGCNN, INPUT_CHANNELS, MODEL_NAMES, AttentionGate, Conv1x1,
+from agn_lite.data import INPUT_CHANNELS
+from agn_lite.models import (AGN, FCN, GGCNN, MODEL_NAMES, AttentionGate, Conv1x1,
                              build_model, count_parameters)
 
 SIZES = [(224, 224), (96, 128)]  # multiples of the AGN's stride, 16

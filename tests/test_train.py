@@ -4,6 +4,7 @@ import socket
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 
@@ -12,7 +13,7 @@ from agn_lite.errors import InputError
 from agn_lite.models import build_model
 import agn_lite.train as train_module
 from agn_lite.evaluate import evaluate_model
-from agn_lite.train import TrainConfig, epoch_indices, make_splits, train
+from agn_lite.train import TrainConfig, epoch_indices, train
 
 TINY = dict(epochs=2, batches_per_epoch=2, batch_size=2, test_fraction=0.2, val_fraction=0.2)
 
@@ -39,7 +40,7 @@ def test_training_writes_checkpoints_and_history(tiny_dataset, tmp_path):
 
 
 def test_validation_and_test_splits_are_disjoint(tiny_dataset):
-    train_s, val_s, test_s = make_splits(tiny_config(tiny_dataset))
+    train_s, val_s, test_s = tiny_config(tiny_dataset).splits()
     ids = [s.id for s in train_s + val_s + test_s]
     assert len(ids) == len(set(ids)) == 12 and val_s and test_s
 
@@ -96,6 +97,20 @@ def test_epochs_are_seeded_and_ranks_disjoint():
     assert epoch_indices(50, config, 0) == epoch_indices(50, config, 0) != epoch_indices(50, config, 1)
     r0, r1 = epoch_indices(50, config, 0, 0, 2), epoch_indices(50, config, 0, 1, 2)
     assert len(r0) == len(r1) == 12
+    # Together the two ranks draw each position of the one seeded list exactly once (none twice, none lost).
+    whole = np.random.default_rng([config.seed, 0]).integers(0, 50, size=24).tolist()
+    assert [i for pair in zip(r0, r1) for i in pair] == whole
+
+
+def test_best_pt_is_the_best_validation_epoch(tiny_dataset, tmp_path):
+    history = train(tiny_config(tiny_dataset, epochs=4), tmp_path / "run", progress=False)
+    records = history["epochs"]
+    # Best: highest validation accuracy, ties to the lower validation loss, the earlier epoch on a full tie.
+    expected = max(records, key=lambda r: (r["val_accuracy"], -r["val_loss"], -r["epoch"]))["epoch"]
+    assert len({(r["val_accuracy"], r["val_loss"]) for r in records}) > 1  # else any epoch would pass
+    assert history["best_epoch"] == expected
+    best = read_checkpoint(tmp_path / "run" / "best.pt")
+    assert best["epoch"] == expected and best["validation"] == records[expected - 1]
 
 
 def test_checkpoint_of_another_architecture_is_a_clear_error(tmp_path):
@@ -152,19 +167,19 @@ def test_two_process_ddp_ends_with_identical_weights(tiny_dataset, tmp_path):
 
 
 def test_the_split_depends_on_split_seed_only(tiny_dataset):
-    ids = lambda config: [[s.id for s in part] for part in make_splits(config)]  # noqa: E731
+    ids = lambda config: [[s.id for s in part] for part in config.splits()]  # noqa: E731
     assert ids(tiny_config(tiny_dataset, seed=0)) == ids(tiny_config(tiny_dataset, seed=1))
     assert ids(tiny_config(tiny_dataset, split_seed=1)) != ids(tiny_config(tiny_dataset))
 
 
 def test_no_test_split_and_k_folds(tiny_dataset):
-    train_s, val_s, test_s = make_splits(tiny_config(tiny_dataset, test_fraction=0))
+    train_s, val_s, test_s = tiny_config(tiny_dataset, test_fraction=0).splits()
     assert test_s == [] and len(train_s) + len(val_s) == 12
-    tests = [make_splits(tiny_config(tiny_dataset, folds=3, fold=k))[2] for k in range(3)]
+    tests = [tiny_config(tiny_dataset, folds=3, fold=k).splits()[2] for k in range(3)]
     ids = [s.id for part in tests for s in part]
     assert sorted(ids) == sorted(set(ids)) and len(ids) == 12  # every image tested exactly once
     for k, part in enumerate(tests):
-        train_s, val_s, _ = make_splits(tiny_config(tiny_dataset, folds=3, fold=k))
+        train_s, val_s, _ = tiny_config(tiny_dataset, folds=3, fold=k).splits()
         assert not {s.id for s in part} & {s.id for s in train_s + val_s}
     with pytest.raises(InputError, match="fold"):
         train(tiny_config(tiny_dataset, folds=3, fold=3), "unused", progress=False)

@@ -1,4 +1,7 @@
-"""How torch and OpenCV use the CPU's cores: one policy, applied wherever the kit runs torch.
+"""Where the networks run: the device (CPU or a GPU) and how torch and OpenCV use the CPU's cores.
+
+:func:`resolve_device` turns ``--device auto|cpu|cuda[:N]`` into a device, never a
+hard-coded ``cuda:0``. The CPU thread policy is applied wherever the kit runs torch:
 
 The kit's networks are thin (8-32 channels): each layer is a few milliseconds of work,
 too little to share well between threads. Measured on this kit's 2-core reference
@@ -24,9 +27,12 @@ standard ``OMP_NUM_THREADS``) overrides the choice.
 from __future__ import annotations
 
 import os
+import platform
 
 import cv2
 import torch
+
+from .errors import InputError
 
 ENV_VAR = "AGN_LITE_THREADS"
 
@@ -47,3 +53,27 @@ def use_threads(n: int | None = None) -> int:
         torch.set_num_threads(n)
     cv2.setNumThreads(1)
     return n
+
+
+def resolve_device(device: str = "auto") -> str:
+    """``auto`` -> ``cuda`` when a GPU is usable, else ``cpu`` (never a hard-coded ``cuda:0``)."""
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise InputError(f"--device {device}: no CUDA GPU is available here (use --device cpu or auto)")
+    if device != "cpu" and not device.startswith("cuda"):
+        raise InputError(f"--device must be auto, cpu or cuda[:N]; got {device!r}")
+    return device
+
+
+def device_name(device: str) -> str:
+    """A readable name: the GPU's, or the CPU model and the number of threads torch uses."""
+    if device.startswith("cuda"):
+        return torch.cuda.get_device_name(torch.device(device))
+    name = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            name = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"CPU: {name} ({torch.get_num_threads()} threads)"
