@@ -18,8 +18,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .grasp import GraspRectangle
-from .maps import polygon_mask
+from .grasp import GraspRectangle, polygon_mask
 
 GATES = {1: "gate 1 (fine, H/4)", 2: "gate 2 (coarse, H/8)"}
 
