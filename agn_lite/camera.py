@@ -82,13 +82,6 @@ def pixel_to_camera(u, v, depth, K) -> np.ndarray:
     return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
 
 
-def camera_to_pixel(point, K) -> np.ndarray:
-    """Project camera-frame point(s) ``[X, Y, Z]`` to pixel ``[u, v]`` (the inverse of :func:`pixel_to_camera`)."""
-    K = np.asarray(K, dtype=float)
-    p = np.asarray(point, dtype=float)
-    return np.stack([K[0, 0] * p[..., 0] / p[..., 2] + K[0, 2], K[1, 1] * p[..., 1] / p[..., 2] + K[1, 2]], axis=-1)
-
-
 def camera_to_robot(point, T) -> np.ndarray:
     """Move camera-frame point(s) ``(..., 3)`` into the robot frame: ``R @ p + t`` with ``T = [[R, t], [0, 1]]``."""
     T = np.asarray(T, dtype=float)

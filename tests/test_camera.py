@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from agn_lite.camera import (KINECT_K, RobotGrasp, camera_to_pixel, camera_to_robot, depth_at, grasp_to_robot,
+from agn_lite.camera import (KINECT_K, RobotGrasp, camera_to_robot, depth_at, grasp_to_robot,
                              intrinsics, look_down_transform, pixel_to_camera, transform)
 from agn_lite.grasp import Grasp
 
@@ -26,8 +26,8 @@ def test_pixel_to_camera_other_intrinsics_and_arrays():
     assert pixel_to_camera(360, 150, 1.5, K) == pytest.approx([60 * 1.5 / 600, -50 * 1.5 / 500, 1.5])
     us, vs = np.array([300, 360]), np.array([200, 150])
     assert pixel_to_camera(us, vs, 1.5, K).shape == (2, 3)
-    back = camera_to_pixel(pixel_to_camera(us, vs, 1.5, K), K)
-    assert back == pytest.approx(np.stack([us, vs], axis=1))
+    X, Y, Z = pixel_to_camera(us, vs, 1.5, K).T  # projected back by hand: u = fx X / Z + cx, v = fy Y / Z + cy
+    assert np.stack([600 * X / Z + 300, 500 * Y / Z + 200], axis=1) == pytest.approx(np.stack([us, vs], axis=1))
 
 
 def test_camera_to_robot_by_hand():
