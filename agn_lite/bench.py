@@ -1,12 +1,20 @@
 """``python -m agn_lite bench``: how fast is each network, really? (notebook 05, Table II)
 
-For AGN, FCN and GG-CNN, batch 1 at 224 x 224 on the current device, three timings,
+For AGN, FCN and GG-CNN, batch 1 at 224 x 224 on the current device, four timings,
 each the median over ``runs`` repetitions after a warm-up:
 
+* ``preprocess_ms`` -- from the RGB crop to the network's input tensor;
 * ``forward_ms`` -- the network alone (including the copy of its output to the host);
 * ``post_ms`` -- decoding the maps and finding the best grasp (where the reference
   codebases lose their time);
-* ``end_to_end_ms`` -- from an RGB crop to the best grasp: preprocess, forward, post.
+* ``end_to_end_ms`` -- from an RGB crop to the best grasp: the three above in a row.
+
+The four are measured in interleaved rounds (one of each per round), so a burst of
+load from elsewhere slows all of them alike, and the warm-up lasts at least
+``MIN_WARMUP_S`` as well as ``warmup`` rounds: a fresh process (a notebook's first
+run) is slow for its first few hundred milliseconds. A row whose end-to-end time is
+well above the sum of its parts, or a run on a machine that was busy (load average
+above what the benchmark itself explains), gets a ``warning``: rerun it alone.
 
 Models run as ``predict`` runs them: BatchNorm folded into the convolutions.
 
@@ -22,6 +30,7 @@ by the same code as ``train`` on a small generated set.
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
@@ -39,17 +48,43 @@ from .synthetic import generate_dataset, render_scene
 from .train import TrainConfig, epoch_loader, training_step
 
 
-def _median_ms(fn, runs: int, warmup: int, sync) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
+MIN_WARMUP_S = 0.5  # seconds of warm-up at least, whatever ``warmup`` says
+SLACK = 1.25  # end-to-end may exceed the sum of its parts by 25% (+0.5 ms) before it is flagged
+
+
+def _median_times(stages: dict, runs: int, warmup: int, sync) -> dict:
+    """Median milliseconds of each zero-argument function in ``stages``, timed in interleaved rounds."""
+    start, done = time.perf_counter(), 0
+    while done < warmup or time.perf_counter() - start < MIN_WARMUP_S:
+        for fn in stages.values():
+            fn()
+        done += 1
+    times = {name: [] for name in stages}
     for _ in range(runs):
-        sync()
-        start = time.perf_counter()
-        fn()
-        sync()
-        times.append(time.perf_counter() - start)
-    return 1000 * statistics.median(times)
+        for name, fn in stages.items():
+            sync()
+            t = time.perf_counter()
+            fn()
+            sync()
+            times[name].append(time.perf_counter() - t)
+    return {name: 1000 * statistics.median(values) for name, values in times.items()}
+
+
+def row_warning(row: dict) -> str | None:
+    """Why one model's timings should not be trusted, or None: end-to-end well above the sum of its parts."""
+    parts = row["preprocess_ms"] + row["forward_ms"] + row["post_ms"]
+    if row["end_to_end_ms"] > SLACK * parts + 0.5:
+        return (f"end-to-end {row['end_to_end_ms']:.1f} ms is more than the sum of its parts ({parts:.1f} ms): "
+                f"something else was running; rerun the benchmark alone")
+    return None
+
+
+def machine_warning(load: float | None, cores: int, threads: int) -> str | None:
+    """A warning when the 1-minute load average shows other work beside the benchmark's own threads."""
+    if load is not None and load - threads > 0.5 * cores:
+        return (f"the machine was busy (load average {load:.1f} on {cores} cores, of which the benchmark explains "
+                f"{threads}): these times are slower than alone")
+    return None
 
 
 def _bench_crop():
@@ -59,7 +94,7 @@ def _bench_crop():
 
 
 def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:
-    """Time every model; return ``{"device": ..., "models": {name: {params, forward_ms, post_ms, end_to_end_ms}}}``."""
+    """Time every model; return ``{"device", "models": {name: {params, *_ms, warning}}, "warning", ...}``."""
     device = resolve_device(device)
     # On 224 x 224 maps OpenCV's thread pool costs more than it saves (measured here:
     # end-to-end 8.2 ms with 2 OpenCV threads, 6.4 ms with 1); this process only.
@@ -76,25 +111,29 @@ def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MO
         model = fold_batchnorm(model).to(device)  # as deployed by GraspDetector
         x = torch.from_numpy(preprocess(rgb))[None].to(device)
         output = predict_maps(model, x)[0]
-        result["models"][name] = {
-            "params": params,
-            "weights": "shipped" if shipped.is_file() else "random init",
-            "forward_ms": _median_ms(lambda: predict_maps(model, x), runs, warmup, sync),
-            "post_ms": _median_ms(lambda: grasps_from_output(output), runs, warmup, lambda: None),
-            "end_to_end_ms": _median_ms(
-                lambda: grasps_from_output(predict_maps(model, torch.from_numpy(preprocess(rgb))[None])[0]),
-                runs, warmup, sync),
-        }
+        times = _median_times({
+            "preprocess_ms": lambda: torch.from_numpy(preprocess(rgb))[None].to(device),
+            "forward_ms": lambda: predict_maps(model, x),
+            "post_ms": lambda: grasps_from_output(output),
+            "end_to_end_ms": lambda: grasps_from_output(predict_maps(model, torch.from_numpy(preprocess(rgb))[None])[0]),
+        }, runs, warmup, sync)
+        row = {"params": params, "weights": "shipped" if shipped.is_file() else "random init", **times}
+        result["models"][name] = row | {"warning": row_warning(row)}
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # not on Windows
+    result["warning"] = machine_warning(load, os.cpu_count() or 1, torch.get_num_threads())
     return result
 
 
 def format_benchmark(result: dict) -> str:
     """The benchmark as a small table (medians in milliseconds, and frames per second end to end)."""
     lines = [f"device: {result['device']}  (torch {result['torch']}, median of {result['runs']} runs)",
-             f"{'model':8s} {'params':>8s} {'forward':>9s} {'post':>8s} {'end-to-end':>11s} {'fps':>7s}"]
+             f"{'model':8s} {'params':>8s} {'preprocess':>11s} {'forward':>9s} {'post':>8s} {'end-to-end':>11s} {'fps':>7s}"]
     for name, r in result["models"].items():
-        lines.append(f"{name:8s} {r['params']:8d} {r['forward_ms']:7.2f}ms {r['post_ms']:6.2f}ms "
-                     f"{r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f}")
+        lines.append(f"{name:8s} {r['params']:8d} {r['preprocess_ms']:9.2f}ms {r['forward_ms']:7.2f}ms {r['post_ms']:6.2f}ms "
+                     f"{r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f}" + ("  (!)" if r["warning"] else ""))
+    lines += [f"(!) {name}: {r['warning']}" for name, r in result["models"].items() if r["warning"]]
+    if result["warning"]:
+        lines.append(f"warning: {result['warning']}")
     return "\n".join(lines)
 
 

@@ -1,4 +1,4 @@
-from agn_lite.bench import benchmark, format_benchmark
+from agn_lite.bench import benchmark, format_benchmark, machine_warning, row_warning
 from agn_lite.doctor import problems, versions
 
 
@@ -15,9 +15,21 @@ def test_benchmark_reports_every_model_and_stage():
     result = benchmark(device="cpu", runs=2, warmup=1)
     assert set(result["models"]) == {"agn", "fcn", "ggcnn"} and "CPU" in result["device"]
     for r in result["models"].values():
-        assert r["params"] > 0 and r["forward_ms"] > 0 and r["post_ms"] > 0
-        assert r["end_to_end_ms"] >= r["post_ms"]
-    assert "end-to-end" in format_benchmark(result)
+        assert r["params"] > 0 and r["preprocess_ms"] > 0 and r["forward_ms"] > 0 and r["post_ms"] > 0
+        assert r["end_to_end_ms"] > 0 and "warning" in r  # no order between timings: a shared machine is noisy
+    assert "end-to-end" in format_benchmark(result) and "warning" in result
+
+
+def test_benchmark_flags_rows_that_do_not_add_up_and_a_busy_machine():
+    row = {"preprocess_ms": 0.2, "forward_ms": 3.0, "post_ms": 1.0, "end_to_end_ms": 4.5}
+    assert row_warning(row) is None
+    assert "more than the sum of its parts" in row_warning(row | {"end_to_end_ms": 290.0})  # notebook 05's first run
+    assert machine_warning(None, 2, 1) is None and machine_warning(1.4, 2, 1) is None
+    assert "busy" in machine_warning(2.6, 2, 1)
+    result = {"device": "cpu", "torch": "x", "runs": 3, "warning": machine_warning(2.6, 2, 1),
+              "models": {"agn": row | {"params": 1, "end_to_end_ms": 290.0, "warning": "rerun it"}}}
+    text = format_benchmark(result)
+    assert "(!)" in text and "agn: rerun it" in text and "warning: the machine was busy" in text
 
 
 def test_training_speed_runs_the_training_loop_with_data():
