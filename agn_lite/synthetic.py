@@ -76,6 +76,8 @@ import cv2
 import numpy as np
 
 from . import checks
+from .config import DATA_ENV_VAR as ENV_VAR
+from .config import default_data_dir
 from .errors import InputError
 from .grasp import Grasp, GraspRectangle, save_cornell_rectangles
 from .metrics import best_iou
@@ -97,7 +99,6 @@ METRES_PER_PIXEL = 0.0015
 MARKER_NAME = "synthetic.json"
 #: The object families (see the module docstring); object ids are ``<subtype>-<number>``.
 FAMILIES = ("long", "box", "round", "ring", "angled")
-ENV_VAR = "AGN_LITE_DATA"
 
 _DEPTH_STEP = 1.0 / 512  # depth quantisation (m): exact in float32, compresses well
 # Lossless: deflate after TIFF's horizontal-difference predictor (measured 1.4x smaller than deflate alone
@@ -1251,27 +1252,13 @@ def generate_dataset(out_dir, n: int = DEFAULT_N, seed: int = 0, progress: bool 
 # --- the default data folder ------------------------------------------------------------
 
 
-def default_data_dir() -> Path:
-    """Where the kit's data lives: ``$AGN_LITE_DATA``, else ``<repo>/data/synthetic`` for an
-    editable install inside the repository, else ``~/.cache/agn_lite/synthetic``."""
-    env = os.environ.get(ENV_VAR)
-    if env:
-        return Path(env).expanduser()
-    repo = Path(__file__).resolve().parents[1]
-    data = repo / "data"
-    if data.is_dir() and (repo / "pyproject.toml").is_file() and os.access(data, os.W_OK):
-        return data / "synthetic"
-    cache = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(cache) / "agn_lite" / "synthetic"
-
-
 def ensure_dataset(path=None, n: int = DEFAULT_N, seed: int = 0, progress: bool = True) -> Path:
     """The data folder, generating the synthetic set there on first use; returns its path.
 
     * ``path=None`` and ``$AGN_LITE_DATA`` set: that folder is the user's own data (e.g.
       a real Cornell download) and is returned untouched; the loaders complain if it
       holds no sample.
-    * Otherwise (``path`` or :func:`default_data_dir`): a folder already generated with
+    * Otherwise (``path`` or :func:`~agn_lite.config.default_data_dir`): a folder already generated with
       the same ``n``, ``seed`` and generator version is returned as is; a missing one is
       generated (with a progress bar) into a temporary sibling folder that is renamed
       into place at the end, so an interrupted run never leaves a half set behind. A
