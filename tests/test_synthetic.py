@@ -10,13 +10,22 @@ import cv2
 import numpy as np
 import pytest
 
-from agn_lite import synthetic
+from agn_lite import config, synthetic
 from agn_lite.cornell import find_cornell_samples, load_depth, load_rgb
 from agn_lite.errors import InputError
 from agn_lite.grasp import load_cornell_rectangles
+from agn_lite.synthetic import objects, parts, shapes
 
 N = 6
 SUFFIXES = ("r.png", "d.tiff", "cpos.txt", "cneg.txt")
+#: Each family's subtypes: the object ids' prefixes.
+SUBTYPES = {
+    "long": ("pen", "marker", "screwdriver", "remote"),
+    "box": ("box",),
+    "round": ("can", "jar", "ball"),
+    "ring": ("tape", "mug"),
+    "angled": ("allen-key", "bracket", "hammer", "spatula"),
+}
 
 
 def _hashes(folder: Path) -> dict[str, str]:
@@ -54,9 +63,8 @@ def test_find_cornell_samples_reads_object_ids(dataset, scenes):
     assert [s.id for s in samples] == [f"{100 + k:04d}" for k in range(N)]
     assert all(s.depth is not None and s.negatives is not None for s in samples)
     assert [s.object_id for s in samples] == [sc.object_id for sc in scenes]
-    family, number = samples[0].object_id.rsplit("-", 1)
-    assert family in {"pen", "marker", "screwdriver", "remote", "box", "can", "jar", "ball", "tape", "mug",
-                      "allen-key", "bracket", "hammer", "spatula"} and number.isdigit()
+    subtype, number = samples[0].object_id.rsplit("-", 1)
+    assert subtype in {s for subtypes in SUBTYPES.values() for s in subtypes} and number.isdigit()
 
 
 def test_same_seed_gives_byte_identical_files_and_another_seed_differs(dataset, tmp_path):
@@ -92,8 +100,33 @@ def test_each_object_appears_in_2_to_5_consecutive_images():
 
 
 def test_every_family_is_generated():
-    families = {synthetic._make_object(0, j)["family"] for j in range(80)}
+    families = {objects.make_object(0, j)["family"] for j in range(80)}
     assert families == set(synthetic.FAMILIES) == {"long", "box", "round", "ring", "angled"}
+
+
+def test_every_subtype_has_builders_that_yield_valid_shapes():
+    # the registry: each family's subtypes have an identity builder (objects) and a shape builder (shapes)
+    assert objects.SUBTYPES == SUBTYPES and tuple(SUBTYPES) == synthetic.FAMILIES
+    subtypes = {s for family in synthetic.FAMILIES for s in SUBTYPES[family]}
+    assert subtypes == set(shapes.BUILDERS)
+    seen = set()
+    for j in range(400):
+        spec = objects.make_object(0, j)
+        assert spec["subtype"] in objects.SUBTYPES[spec["family"]] and spec["name"] == f"{spec['subtype']}-{j:03d}"
+        if spec["subtype"] in seen:
+            continue
+        seen.add(spec["subtype"])
+        shape = shapes.build_shape(spec, np.random.default_rng(j))
+        assert shape.parts and shape.parts[0].kind == "solid"  # cuts, holes and decals need a solid before them
+        for part in shape.parts:
+            assert part.polygon.ndim == 2 and part.polygon.shape[1] == 2 and len(part.polygon) >= 3
+            assert np.isfinite(part.polygon).all() and part.kind in ("solid", "decal", "cut", "hole")
+            assert part.kind == "cut" or part.colour is not None
+        assert 0.003 < shape.max_height < 0.2 and shape.max_height in {p.height for p in shape.parts}
+        assert any(a.graspable for a in shape.affordances)
+        for a in shape.affordances:
+            assert isinstance(a, (parts.Bar, parts.Disc, parts.Wall)) and a.span > 0
+    assert seen == subtypes  # 400 objects show every subtype
 
 
 def test_rectangles_are_plausible_labels(dataset):
@@ -175,7 +208,7 @@ def test_interrupted_generation_leaves_no_half_set(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(index, seed)
 
-    monkeypatch.setattr(synthetic, "render_scene", failing)
+    monkeypatch.setattr("agn_lite.synthetic.dataset.render_scene", failing)  # where generate_dataset looks it up
     with pytest.raises(KeyboardInterrupt):
         synthetic.ensure_dataset(tmp_path / "synthetic", n=4, progress=False)
     assert list(tmp_path.iterdir()) == []
@@ -196,7 +229,7 @@ def test_default_folder_without_the_variable(monkeypatch):
     monkeypatch.delenv("AGN_LITE_DATA", raising=False)
     folder = synthetic.default_data_dir()
     assert folder.name == "synthetic"
-    repo_data = Path(synthetic.__file__).resolve().parents[1] / "data"
+    repo_data = Path(config.__file__).resolve().parents[1] / "data"
     if repo_data.is_dir() and os.access(repo_data, os.W_OK):
         assert folder == repo_data / "synthetic"
     else:
