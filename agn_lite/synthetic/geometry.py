@@ -46,8 +46,8 @@ def capsule(x0, x1, w, y=0.0) -> np.ndarray:
 
 def rotate(points, degrees) -> np.ndarray:
     """``points`` turned about the origin, clockwise on screen (y down) for positive ``degrees``."""
-    a = math.radians(degrees)
-    m = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    # OpenCV's angles turn counter-clockwise on screen, hence the minus; copied to a plain 2x2 array
+    m = cv2.getRotationMatrix2D((0.0, 0.0), -degrees, 1.0)[:, :2].copy()
     return np.asarray(points, float) @ m.T
 
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .geometry import capsule, circle, ellipse, rect, rotate, rounded_rect
+from .geometry import capsule, circle, ellipse, rect, rotate, rounded_rect, turn
 from .parts import Bar, Disc, Shape, Wall, cut, decal, hole, rod, slab
 from .scale import MAX_OPENING, metres
 
@@ -195,7 +195,7 @@ def _bracket(spec, rng) -> Shape:
     w, a1, a2, ang = spec["width"], spec["arm1"], spec["arm2"], spec["angle"]
     col = spec["colour"]
     texture = ("grain", 5.0, 0.06) if col[0] > col[2] * 1.4 else ("brushed", 0.05)  # reddish: wood
-    d2 = np.array([math.cos(math.radians(ang)), math.sin(math.radians(ang))])
+    d2 = turn((1, 0), ang)  # the second arm's direction
     shift = -np.array([a1 * 0.3, a2 * 0.25])
     arms = (rect(-w / 2, -w / 2, a1, w / 2), rotate(rect(-w / 2, -w / 2, a2, w / 2), ang))
     parts = [
