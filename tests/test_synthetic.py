@@ -44,6 +44,16 @@ def scenes():
     return [synthetic.render_scene(k, seed=0) for k in range(N)]
 
 
+def test_the_package_exports_its_public_names():
+    # what the kit imports from it
+    folders = {"ensure_dataset", "generate_dataset", "read_marker", "sample_id", "default_data_dir", "ENV_VAR"}
+    constants = {"DEFAULT_N", "FIRST_ID", "FAMILIES", "GENERATOR_VERSION", "MARKER_NAME", "MAX_OPENING"}
+    images = {"render_scene", "Scene", "label_ceiling", "object_of_image"}
+    assert folders | constants | images <= set(synthetic.__all__)
+    assert all(hasattr(synthetic, name) for name in synthetic.__all__)
+    assert synthetic.ENV_VAR == config.DATA_ENV_VAR == "AGN_LITE_DATA" and synthetic.GENERATOR_VERSION == 2
+
+
 def test_files_are_written_in_the_cornell_layout(dataset):
     out, paths = dataset
     ids = [f"{100 + k:04d}" for k in range(N)]

@@ -139,7 +139,7 @@ def _mistake(rect: GraspRectangle, layer: ObjectLayer) -> GraspRectangle | None:
 
 def _off_object(matrix, layer, shape, base, outward, edge, facing, spread, jaw, rng) -> GraspRectangle | None:
     """A rectangle beside the object: from ``base``, past the ``edge`` (px) along ``outward``,
-    turned from ``facing`` by up to ``spread`` degrees (one sd)."""
+    its opening turned from ``facing`` by a random angle (normal, ``spread`` degrees sd)."""
     opening = rng.uniform(20, 50)
     centre = base + outward * (edge + opening * 0.2 + rng.uniform(3, 15))
     rect = _rectangle(matrix, centre, turn(facing, rng.normal(0, spread)), opening, jaw)
