@@ -1,131 +1,87 @@
-"""Fixtures for the JupyterLab + Chromium end-to-end tests (see jupyter_harness.py).
+"""Fixtures for the browser tests: pytest-playwright's ``page``, plus a JupyterLab server.
 
-* ``jupyter_lab`` (module scope): a running JupyterLab (``JupyterLab`` object)
-  serving an empty temporary folder. A test module may set
-  ``E2E_COPY = ["notebooks", "data"]`` (paths relative to the repo root) to have
-  those copied in, layout kept, before the server starts; tests can also call
-  ``jupyter_lab.copy_notebooks(...)`` / ``copy_in(...)`` / ``write_notebook(...)``.
-  Always shut down, whatever happens; the log is kept in
-  ``test-artifacts/e2e/<module>/jupyterlab.log``.
-* ``browser`` (session scope): headless Debian Chromium; SKIPS loudly when
-  /usr/bin/chromium is missing (FAILS when AGN_LITE_E2E_REQUIRE_BROWSER=1).
-* ``page`` (function scope): a fresh browser context/page; its console goes
-  to ``test-artifacts/e2e/<test>/console.log`` and a screenshot
-  ``FAILED.png`` is taken when the test fails. After the test every kernel of
-  the server is shut down.
-* ``e2e_artifacts``: ``test-artifacts/e2e/<test>/`` for the test's own files.
+pytest-playwright provides ``page`` (a fresh browser context and page for each test)
+and keeps a screenshot of every failed test in ``test-artifacts/e2e/<test>/``. Here
+it is told to use Debian's Chromium, and ``jupyter_lab`` adds the server to open
+the notebooks in (see ``jupyter_harness.py``).
 """
 
-from __future__ import annotations
-
-import os
-import re
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
+from jupyter_harness import REPO_ROOT, start_jupyter_lab, stop_jupyter_lab
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from jupyter_harness import (  # noqa: E402
-    ARTIFACTS_ROOT,
-    CHROMIUM_ARGS,
-    CHROMIUM_MISSING_REASON,
-    CHROMIUM_PATH,
-    REPO_ROOT,
-    copy_notebooks,
-    screenshot,
-    set_python3_kernelspec,
-    start_jupyter_lab,
-    stop_jupyter_lab,
-)
-
-E2E_ARTIFACTS = ARTIFACTS_ROOT / "e2e"
+# Debian's Chromium (installed by .ci/install_browser.sh): Playwright cannot download
+# a browser of its own here, there is no internet.
+CHROMIUM = Path("/usr/bin/chromium")
+ARTIFACTS = REPO_ROOT / "test-artifacts" / "e2e"
 
 
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")[:120]
+def pytest_configure(config):
+    """Screenshots of failed tests go to ``test-artifacts/e2e/`` (unless ``--output`` /
+    ``--screenshot`` were given; ``--screenshot on`` keeps one of every test).
 
-
-@pytest.hookimpl(tryfirst=True, hookwrapper=True)
-def pytest_runtest_makereport(item, call):
-    outcome = yield
-    rep = outcome.get_result()
-    setattr(item, f"rep_{rep.when}", rep)
-
-
-@pytest.fixture
-def e2e_artifacts(request) -> Path:
-    path = E2E_ARTIFACTS / _safe(request.node.nodeid.split("::", 1)[-1])
-    shutil.rmtree(path, ignore_errors=True)  # no stale FAILED.png from an earlier run
-    path.mkdir(parents=True, exist_ok=True)
-    return path
-
-
-@pytest.fixture(scope="module")
-def jupyter_lab(request, tmp_path_factory):
-    root = tmp_path_factory.mktemp("lab-root")
-    for rel in getattr(request.module, "E2E_COPY", ()):
-        src = REPO_ROOT / rel
-        if src.is_dir():  # notebooks get kernelspec python3 (copies only)
-            copy_notebooks(src, root / rel)
-        elif src.is_file():
-            (root / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, root / rel)
-            if src.suffix == ".ipynb":
-                set_python3_kernelspec(root / rel)
-        else:
-            raise FileNotFoundError(f"E2E_COPY: {src} does not exist")
-    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
-    artifacts = E2E_ARTIFACTS / _safe(Path(request.module.__file__).stem + (f"-{worker}" if worker else ""))
-    artifacts.mkdir(parents=True, exist_ok=True)
-    lab = start_jupyter_lab(root, artifacts, home=tmp_path_factory.mktemp("lab-home"))
-    try:
-        yield lab
-    finally:
-        stop_jupyter_lab(lab)
+    Set here rather than in pyproject.toml's ``addopts``: pytest-playwright empties its
+    ``--output`` folder at the start of every run, so runs without browser tests would
+    wipe the last failure's screenshots, and every run would break where the plugin
+    is not installed.
+    """
+    if config.option.output == "test-results":  # pytest-playwright's default
+        config.option.output = str(ARTIFACTS)
+    if config.option.screenshot == "off":  # its default
+        config.option.screenshot = "only-on-failure"
 
 
 @pytest.fixture(scope="session")
-def browser():
-    if not os.path.exists(CHROMIUM_PATH):
-        if os.environ.get("AGN_LITE_E2E_REQUIRE_BROWSER") == "1":
-            pytest.fail(CHROMIUM_MISSING_REASON, pytrace=False)
-        sys.stderr.write(f"\n\n!!!!! {CHROMIUM_MISSING_REASON} !!!!!\n\n")
-        pytest.skip(CHROMIUM_MISSING_REASON)
-    from playwright.sync_api import sync_playwright
+def browser_type_launch_args(browser_type_launch_args):
+    """pytest-playwright's browser launch options (headless unless ``--headed``), with
+    Debian's Chromium; skips the browser tests when it is not installed."""
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} not found, browser tests skipped (install it: bash .ci/install_browser.sh)")
+    # /dev/shm is tiny in many containers, and Chromium's tabs crash when it is full
+    return {**browser_type_launch_args, "executable_path": str(CHROMIUM), "args": ["--disable-dev-shm-usage"]}
 
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM_PATH, args=CHROMIUM_ARGS, headless=True)
-        try:
-            yield b
-        finally:
-            b.close()
+
+@pytest.fixture(scope="session")
+def browser_context_args(browser_context_args):
+    """Every page is 1280 x 900 px, as before: the lessons' check for cut-off widget labels depends on the width."""
+    return {**browser_context_args, "viewport": {"width": 1280, "height": 900}}
+
+
+@pytest.fixture(scope="session")
+def base_url():
+    """None: no base URL, the pages go to the JupyterLab address chosen at run time.
+
+    (Defined here because pytest-playwright's own stand-in for it, used when the
+    pytest-base-url plugin is not installed, makes pytest 9 warn of a deprecation.)
+    """
+
+
+@pytest.fixture(scope="session")
+def jupyter_server(pytestconfig, tmp_path_factory):
+    """One JupyterLab for the whole run, serving a temporary folder with a copy of
+    ``notebooks/`` (the committed notebooks are never opened, so never changed).
+
+    Its log is ``test-artifacts/e2e/jupyterlab.log`` (pytest-playwright empties that
+    folder before: autouse fixtures run first).
+    """
+    root = tmp_path_factory.mktemp("lab-root")
+    # The kernel still finds data/ and the weights in the checkout: agn_lite knows where it lives.
+    shutil.copytree(REPO_ROOT / "notebooks", root / "notebooks", ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+    log_path = Path(pytestconfig.option.output) / "jupyterlab.log"
+    lab = start_jupyter_lab(root, home=tmp_path_factory.mktemp("lab-home"), log_path=log_path)
+    yield lab
+    stop_jupyter_lab(lab)
 
 
 @pytest.fixture
-def page(request, browser, jupyter_lab, e2e_artifacts):
-    context = browser.new_context(viewport={"width": 1280, "height": 900}, device_scale_factor=1)
-    pg = context.new_page()
-    pg.set_default_timeout(30_000)
-    console: list[str] = []
-    pg.on("console", lambda m: console.append(f"[{m.type}] {m.text}"))
-    pg.on("pageerror", lambda e: console.append(f"[pageerror] {e}"))
-    pg.agn_console = console  # for tests that want to inspect it
-    try:
-        yield pg
-    finally:
-        rep = getattr(request.node, "rep_call", None)
-        if rep is not None and rep.failed:
-            try:
-                screenshot(pg, e2e_artifacts / "FAILED.png")
-            except Exception as err:  # noqa: BLE001
-                console.append(f"[harness] failure screenshot failed: {err!r}")
-            sys.stderr.write(
-                f"\n[e2e] artifacts in {e2e_artifacts}; JupyterLab log {jupyter_lab.log_path}; "
-                f"last log lines:\n{jupyter_lab.log_text()[-2500:]}\n"
-            )
-        (e2e_artifacts / "console.log").write_text("\n".join(console) + "\n", encoding="utf-8")
-        context.close()
-        jupyter_lab.shutdown_all_kernels()
+def jupyter_lab(jupyter_server):
+    """The JupyterLab server, with no kernel left from an earlier test.
+
+    (Shut down before the test rather than after it: a failed test's screenshot is
+    taken when its page closes, which can come after this fixture's teardown, and
+    should show the notebook as it failed, kernel alive.)
+    """
+    jupyter_server.shutdown_all_kernels()
+    return jupyter_server

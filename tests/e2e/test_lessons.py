@@ -10,13 +10,14 @@ What a student does, checked end to end on temporary copies of ``notebooks/``:
   figure as an ``<img>``; the opacity slider and the "switch gate 1 off" box
   redraw it and update its text; no error anywhere.
 
-Screenshots: ``test-artifacts/e2e/<test>/05_evaluation.png`` and
-``.../04_attention_maps.png``. The kernel runs with ``AGN_LITE_QUICK=1`` (set by
-the harness) and the shipped weights ``agn_lite/weights/{agn,fcn}_rgb.pt``.
+A failed test leaves a screenshot in ``test-artifacts/e2e/<test>/`` (``--screenshot on``:
+every test). The kernel runs with ``AGN_LITE_QUICK=1`` (set by the harness) and the
+shipped weights ``agn_lite/weights/{agn,fcn}_rgb.pt``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import re
 
 import pytest
@@ -28,17 +29,17 @@ from jupyter_harness import (
     find_slider,
     move_slider,
     open_and_run,
-    screenshot,
     set_slider_readout,
     slider_readout,
     wait_for_kernel_idle,
     widget_with_text,
 )
+from playwright.sync_api import Error as PlaywrightError
 from playwright.sync_api import expect
 
-pytestmark = pytest.mark.e2e
+from agn_lite.synthetic import ensure_dataset
 
-E2E_COPY = ["notebooks"]  # the package finds data/ and weights/ in the checkout itself
+pytestmark = pytest.mark.e2e
 
 WEIGHTS = [REPO_ROOT / "agn_lite" / "weights" / f"{m}_rgb.pt" for m in ("agn", "fcn")]
 
@@ -54,15 +55,15 @@ def _lesson_inputs():
     missing = [str(p.relative_to(REPO_ROOT)) for p in WEIGHTS if not p.is_file()]
     if missing:
         pytest.fail(f"shipped weights missing: {', '.join(missing)} (lessons 04/05 load them)", pytrace=False)
-    from agn_lite.synthetic import ensure_dataset
-
     ensure_dataset(progress=False)
 
 
 def _stderr_outputs(page) -> list[str]:
     """Texts of stderr outputs (warnings...) shown in the current notebook."""
     nb = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook").first
-    return [el.inner_text() for el in nb.locator('.jp-RenderedText[data-mime-type="application/vnd.jupyter.stderr"]').all()]
+    return [
+        el.inner_text() for el in nb.locator('.jp-RenderedText[data-mime-type="application/vnd.jupyter.stderr"]').all()
+    ]
 
 
 def _truncated_labels(page) -> list[str]:
@@ -107,18 +108,19 @@ def _widget_image(cell):
 
 
 def _wait_src_change(page, img, before: str, what: str) -> str:
-    try:
-        page.wait_for_function("([el, before]) => el.isConnected && el.src !== before",
-                               arg=[img.element_handle(), before], timeout=20_000)
-    except Exception:  # the <img> may be replaced rather than updated: look it up again below
-        pass
+    """Wait (up to 20 s) until the figure ``img`` shows something new; returns its new ``src``."""
+    # the <img> may be replaced rather than updated, and the wait time out: look it up again below
+    with contextlib.suppress(PlaywrightError):
+        page.wait_for_function(
+            "([el, before]) => el.isConnected && el.src !== before", arg=[img.element_handle(), before], timeout=20_000
+        )
     after = img.get_attribute("src")
     if not after or after == before:
         raise AssertionError(f"the figure did not change after {what}")
     return after
 
 
-def test_05_evaluation_jaccard_slider_changes_accuracy(page, jupyter_lab, e2e_artifacts):
+def test_05_evaluation_jaccard_slider_changes_accuracy(page, jupyter_lab):
     lab = jupyter_lab
     log_start = lab.log_offset()
     open_and_run(page, lab, "notebooks/05_evaluation.ipynb")
@@ -130,7 +132,8 @@ def test_05_evaluation_jaccard_slider_changes_accuracy(page, jupyter_lab, e2e_ar
     j0, acc0 = _read_metric_text(text.inner_text())
     assert j0 == 0.25 and set(acc0) >= {"AGN", "FCN"}, (j0, acc0)
     assert any(a > 0 for a in acc0.values()), (
-        f"every model scores 0% at J > 0.25 ({acc0}): the shipped weights cannot show a threshold effect")
+        f"every model scores 0% at J > 0.25 ({acc0}): the shipped weights cannot show a threshold effect"
+    )
 
     cell = find_cell(page, "interactive.metric_explorer(")
     src0 = _widget_image(cell).get_attribute("src")
@@ -148,23 +151,22 @@ def test_05_evaluation_jaccard_slider_changes_accuracy(page, jupyter_lab, e2e_ar
     # 2) typed into the readout: a threshold few predicted rectangles clear, so accuracy must drop
     assert set_slider_readout(page, slider, 0.9) == "0.90"
     expect(text).to_contain_text("IoU > 0.90", timeout=20_000)
-    j2, acc2 = _read_metric_text(text.inner_text())
+    _, acc2 = _read_metric_text(text.inner_text())
     for name, a in acc2.items():
         assert a <= acc1[name], f"{name}: accuracy rose from {acc1[name]}% to {a}% when J went 0.45 -> 0.90"
     assert acc2 != acc0, f"the displayed accuracy did not change between J > 0.25 ({acc0}) and J > 0.90 ({acc2})"
     assert any(acc2[n] < acc0[n] for n in acc0 if acc0[n] > 0), (acc0, acc2)
 
-    # back to the lesson's default for the screenshot
+    # back to the lesson's default: the same accuracy as at the start
     assert set_slider_readout(page, slider, 0.25) == "0.25"
     expect(text).to_contain_text("IoU > 0.25", timeout=20_000)
     assert _read_metric_text(text.inner_text())[1] == acc0
     wait_for_kernel_idle(page)
 
     _assert_clean(page, lab, log_start)
-    screenshot(page, e2e_artifacts / "05_evaluation.png")
 
 
-def test_04_attention_maps_view_shows_and_redraws(page, jupyter_lab, e2e_artifacts):
+def test_04_attention_maps_view_shows_and_redraws(page, jupyter_lab):
     lab = jupyter_lab
     log_start = lab.log_offset()
     open_and_run(page, lab, "notebooks/04_attention_maps.ipynb")
@@ -193,4 +195,3 @@ def test_04_attention_maps_view_shows_and_redraws(page, jupyter_lab, e2e_artifac
     expect(info).to_be_visible(timeout=20_000)
 
     _assert_clean(page, lab, log_start)
-    screenshot(page, e2e_artifacts / "04_attention_maps.png")
