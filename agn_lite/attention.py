@@ -33,15 +33,21 @@ def inside_mask(rectangles, shape) -> np.ndarray:
 
 def alpha_mask(alpha: np.ndarray, rectangles, image_shape) -> np.ndarray:
     """The rectangles (in image pixels) on α's coarser grid: the cells more than half inside."""
-    return cv2.resize(inside_mask(rectangles, image_shape).astype(np.float32), alpha.shape[::-1],
-                      interpolation=cv2.INTER_AREA) > 0.5
+    return (
+        cv2.resize(
+            inside_mask(rectangles, image_shape).astype(np.float32), alpha.shape[::-1], interpolation=cv2.INTER_AREA
+        )
+        > 0.5
+    )
 
 
 def alpha_inside_outside(alpha: np.ndarray, rectangles, image_shape) -> tuple[float, float]:
     """Mean α inside the rectangles and elsewhere, for one image (NaN when a side is empty)."""
     inside = alpha_mask(alpha, rectangles, image_shape)
-    return (float(alpha[inside].mean()) if inside.any() else float("nan"),
-            float(alpha[~inside].mean()) if (~inside).any() else float("nan"))
+    return (
+        float(alpha[inside].mean()) if inside.any() else float("nan"),
+        float(alpha[~inside].mean()) if (~inside).any() else float("nan"),
+    )
 
 
 class gate_mode:
@@ -113,6 +119,9 @@ def alpha_statistics(model, dataset, batch_size: int = 16) -> dict:
     result = {}
     for gate, (s_in, n_in, s_out, n_out) in sums.items():
         inside, elsewhere = s_in / max(n_in, 1), s_out / max(n_out, 1)
-        result[f"gate{gate}"] = {"inside": float(inside), "elsewhere": float(elsewhere),
-                                 "ratio": float(inside / elsewhere) if elsewhere > 0 else float("inf")}
+        result[f"gate{gate}"] = {
+            "inside": float(inside),
+            "elsewhere": float(elsewhere),
+            "ratio": float(inside / elsewhere) if elsewhere > 0 else float("inf"),
+        }
     return result

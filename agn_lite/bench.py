@@ -47,7 +47,6 @@ from .models import MODEL_NAMES, build_model, count_parameters
 from .synthetic import generate_dataset, render_scene
 from .train import TrainConfig, epoch_loader, training_step
 
-
 MIN_WARMUP_S = 0.5  # seconds of warm-up at least, whatever ``warmup`` says
 SLACK = 1.25  # end-to-end may exceed the sum of its parts by 25% (+0.5 ms) before it is flagged
 
@@ -74,16 +73,20 @@ def row_warning(row: dict) -> str | None:
     """Why one model's timings should not be trusted, or None: end-to-end well above the sum of its parts."""
     parts = row["preprocess_ms"] + row["forward_ms"] + row["post_ms"]
     if row["end_to_end_ms"] > SLACK * parts + 0.5:
-        return (f"end-to-end {row['end_to_end_ms']:.1f} ms is more than the sum of its parts ({parts:.1f} ms): "
-                f"something else was running; rerun the benchmark alone")
+        return (
+            f"end-to-end {row['end_to_end_ms']:.1f} ms is more than the sum of its parts ({parts:.1f} ms): "
+            f"something else was running; rerun the benchmark alone"
+        )
     return None
 
 
 def machine_warning(load: float | None, cores: int, threads: int) -> str | None:
     """A warning when the 1-minute load average shows other work beside the benchmark's own threads."""
     if load is not None and load - threads > 0.5 * cores:
-        return (f"the machine was busy (load average {load:.1f} on {cores} cores, of which the benchmark explains "
-                f"{threads}): these times are slower than alone")
+        return (
+            f"the machine was busy (load average {load:.1f} on {cores} cores, of which the benchmark explains "
+            f"{threads}): these times are slower than alone"
+        )
     return None
 
 
@@ -91,6 +94,25 @@ def _bench_crop():
     """The image-centred 224 x 224 crop of synthetic scene 0 (rendered in memory)."""
     rgb = render_scene(0).rgb
     return cv2.warpAffine(rgb, crop_transform(image_centre(rgb.shape), 224), (224, 224))
+
+
+def _time_model(model, rgb, device: str, runs: int, warmup: int, sync) -> dict:
+    """The four timings of one model on one crop (see the module docstring)."""
+    x = torch.from_numpy(preprocess(rgb))[None].to(device)
+    output = predict_maps(model, x)[0]
+    return _median_times(
+        {
+            "preprocess_ms": lambda: torch.from_numpy(preprocess(rgb))[None].to(device),
+            "forward_ms": lambda: predict_maps(model, x),
+            "post_ms": lambda: grasps_from_output(output),
+            "end_to_end_ms": lambda: grasps_from_output(
+                predict_maps(model, torch.from_numpy(preprocess(rgb))[None])[0]
+            ),
+        },
+        runs,
+        warmup,
+        sync,
+    )
 
 
 def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:
@@ -101,23 +123,19 @@ def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MO
     cv2.setNumThreads(1)
     sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
     rgb = _bench_crop()
-    result = {"device": device_name(device), "torch": torch.__version__, "runs": runs, "input": "rgb 1x3x224x224",
-              "opencv_threads": 1,
-              "models": {}}
+    result = {
+        "device": device_name(device),
+        "torch": torch.__version__,
+        "runs": runs,
+        "input": "rgb 1x3x224x224",
+        "opencv_threads": 1,
+        "models": {},
+    }
     for name in models:
         shipped = WEIGHTS_DIR / f"{name}_rgb.pt"
         model = load_model(shipped, map_location=device)[0] if shipped.is_file() else build_model(name).eval()
-        params = count_parameters(model)  # of the trained network, before folding
-        model = fold_batchnorm(model).to(device)  # as deployed by GraspDetector
-        x = torch.from_numpy(preprocess(rgb))[None].to(device)
-        output = predict_maps(model, x)[0]
-        times = _median_times({
-            "preprocess_ms": lambda: torch.from_numpy(preprocess(rgb))[None].to(device),
-            "forward_ms": lambda: predict_maps(model, x),
-            "post_ms": lambda: grasps_from_output(output),
-            "end_to_end_ms": lambda: grasps_from_output(predict_maps(model, torch.from_numpy(preprocess(rgb))[None])[0]),
-        }, runs, warmup, sync)
-        row = {"params": params, "weights": "shipped" if shipped.is_file() else "random init", **times}
+        row = {"params": count_parameters(model), "weights": "shipped" if shipped.is_file() else "random init"}
+        row |= _time_model(fold_batchnorm(model).to(device), rgb, device, runs, warmup, sync)  # folded, as deployed
         result["models"][name] = row | {"warning": row_warning(row)}
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # not on Windows
     result["warning"] = machine_warning(load, os.cpu_count() or 1, torch.get_num_threads())
@@ -126,19 +144,24 @@ def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MO
 
 def format_benchmark(result: dict) -> str:
     """The benchmark as a small table (medians in milliseconds, and frames per second end to end)."""
-    lines = [f"device: {result['device']}  (torch {result['torch']}, median of {result['runs']} runs)",
-             f"{'model':8s} {'params':>8s} {'preprocess':>11s} {'forward':>9s} {'post':>8s} {'end-to-end':>11s} {'fps':>7s}"]
+    lines = [
+        f"device: {result['device']}  (torch {result['torch']}, median of {result['runs']} runs)",
+        f"{'model':8s} {'params':>8s} {'preprocess':>11s} {'forward':>9s} {'post':>8s} {'end-to-end':>11s} {'fps':>7s}",
+    ]
     for name, r in result["models"].items():
-        lines.append(f"{name:8s} {r['params']:8d} {r['preprocess_ms']:9.2f}ms {r['forward_ms']:7.2f}ms {r['post_ms']:6.2f}ms "
-                     f"{r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f}" + ("  (!)" if r["warning"] else ""))
+        lines.append(
+            f"{name:8s} {r['params']:8d} {r['preprocess_ms']:9.2f}ms {r['forward_ms']:7.2f}ms {r['post_ms']:6.2f}ms "
+            f"{r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f}" + ("  (!)" if r["warning"] else "")
+        )
     lines += [f"(!) {name}: {r['warning']}" for name, r in result["models"].items() if r["warning"]]
     if result["warning"]:
         lines.append(f"warning: {result['warning']}")
     return "\n".join(lines)
 
 
-def training_speed(device: str = "auto", steps: int = 60, warmup: int = 10, model: str = "agn",
-                   n_images: int = 16) -> dict:
+def training_speed(
+    device: str = "auto", steps: int = 60, warmup: int = 10, model: str = "agn", n_images: int = 16
+) -> dict:
     """Training steps per second at the default batch size, data included, as ``train`` runs them.
 
     A small synthetic set (``n_images``, generated into a temporary folder in about a
@@ -170,15 +193,24 @@ def training_speed(device: str = "auto", steps: int = 60, warmup: int = 10, mode
             training_step(net, optimiser, inputs.to(device), targets.to(device), config)
         sync()
         elapsed = time.perf_counter() - start
-    return {"device": device_name(device), "torch": torch.__version__, "model": model,
-            "batch_size": config.batch_size, "input": f"rgb {config.batch_size}x3x224x224", "steps": steps,
-            "steps_per_s": steps / elapsed, "ms_per_step": 1000 * elapsed / steps,
-            "data_ms": 1000 * data_time / steps}
+    return {
+        "device": device_name(device),
+        "torch": torch.__version__,
+        "model": model,
+        "batch_size": config.batch_size,
+        "input": f"rgb {config.batch_size}x3x224x224",
+        "steps": steps,
+        "steps_per_s": steps / elapsed,
+        "ms_per_step": 1000 * elapsed / steps,
+        "data_ms": 1000 * data_time / steps,
+    }
 
 
 def format_training_speed(result: dict) -> str:
     """The training benchmark in two lines."""
-    return (f"device: {result['device']}  (torch {result['torch']}, {result['steps']} steps)\n"
-            f"{result['model']} training, batch {result['batch_size']}, 224 x 224, data included: "
-            f"{result['steps_per_s']:.1f} steps/s ({result['ms_per_step']:.1f} ms per step, "
-            f"of which {result['data_ms']:.1f} ms preparing the batch)")
+    return (
+        f"device: {result['device']}  (torch {result['torch']}, {result['steps']} steps)\n"
+        f"{result['model']} training, batch {result['batch_size']}, 224 x 224, data included: "
+        f"{result['steps_per_s']:.1f} steps/s ({result['ms_per_step']:.1f} ms per step, "
+        f"of which {result['data_ms']:.1f} ms preparing the batch)"
+    )

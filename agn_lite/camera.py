@@ -62,9 +62,7 @@ def look_down_transform(position=(0.6, 0.0, 1.1)) -> np.ndarray:
     (-z robot), image right is the robot's right (-y) and image down points back
     towards the robot (-x). The columns of R are the camera axes in robot coordinates.
     """
-    rotation = np.array([[0.0, -1.0, 0.0],
-                         [-1.0, 0.0, 0.0],
-                         [0.0, 0.0, -1.0]])
+    rotation = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     return transform(rotation, position)
 
 
@@ -103,7 +101,7 @@ def depth_at(depth_image, x: float, y: float, radius: int = 2) -> float:
     height, width = depth_image.shape[:2]
     if not (0 <= row < height and 0 <= col < width):
         raise InputError(f"pixel ({x:.1f}, {y:.1f}) is outside the {width}x{height} depth image")
-    window = depth_image[max(row - radius, 0):row + radius + 1, max(col - radius, 0):col + radius + 1]
+    window = depth_image[max(row - radius, 0) : row + radius + 1, max(col - radius, 0) : col + radius + 1]
     valid = window[np.isfinite(window) & (window > 0)]
     if valid.size == 0:
         raise InputError(f"no valid depth around pixel ({x:.1f}, {y:.1f})")
@@ -123,8 +121,10 @@ class RobotGrasp:
     def __repr__(self) -> str:
         x, y, z = self.position
         q = "" if self.quality is None else f", quality={self.quality:.2f}"
-        return (f"RobotGrasp(position=({x:.3f}, {y:.3f}, {z:.3f}) m, yaw={math.degrees(self.yaw):.1f} deg, "
-                f"opening={100 * self.opening:.1f} cm{q})")
+        return (
+            f"RobotGrasp(position=({x:.3f}, {y:.3f}, {z:.3f}) m, yaw={math.degrees(self.yaw):.1f} deg, "
+            f"opening={100 * self.opening:.1f} cm{q})"
+        )
 
 
 def grasp_to_robot(grasp, depth_image, K=KINECT_K, T=None, radius: int = 2) -> RobotGrasp:

@@ -66,8 +66,10 @@ def _read_image(path, flags) -> np.ndarray:
     if image is None and flags != cv2.IMREAD_UNCHANGED:
         as_is = _decode(data, cv2.IMREAD_UNCHANGED)  # an image after all, just not a colour one?
     if as_is is not None:
-        raise InputError(f"'{path}' is not an 8-bit colour image: it holds {as_is.dtype} values of shape "
-                         f"{as_is.shape} (a depth image where an RGB one was expected?)")
+        raise InputError(
+            f"'{path}' is not an 8-bit colour image: it holds {as_is.dtype} values of shape "
+            f"{as_is.shape} (a depth image where an RGB one was expected?)"
+        )
     if image is None:
         raise InputError(f"cannot decode '{path}': not a valid image file (corrupt or wrong format)")
     return image
@@ -97,8 +99,9 @@ def load_depth(path) -> np.ndarray:
     """
     depth = _read_image(path, cv2.IMREAD_UNCHANGED)
     if depth.ndim != 2 or depth.dtype.kind != "f":
-        raise InputError(f"'{path}': expected a single-channel float32 depth TIFF, "
-                         f"got {depth.dtype} with shape {depth.shape}")
+        raise InputError(
+            f"'{path}': expected a single-channel float32 depth TIFF, got {depth.dtype} with shape {depth.shape}"
+        )
     depth = depth.astype(np.float32)
     holes = ~np.isfinite(depth) | (depth <= 0)
     if holes.all():
@@ -119,8 +122,10 @@ def load_images(rgb_path=None, depth_path=None) -> tuple[np.ndarray | None, np.n
     rgb = load_rgb(rgb_path) if rgb_path is not None else None
     depth = load_depth(depth_path) if depth_path is not None else None
     if rgb is not None and depth is not None and rgb.shape[:2] != depth.shape:
-        raise InputError(f"'{depth_path}' is {depth.shape[1]}x{depth.shape[0]} but '{rgb_path}' is "
-                         f"{rgb.shape[1]}x{rgb.shape[0]}: RGB and depth must have the same size")
+        raise InputError(
+            f"'{depth_path}' is {depth.shape[1]}x{depth.shape[0]} but '{rgb_path}' is "
+            f"{rgb.shape[1]}x{rgb.shape[0]}: RGB and depth must have the same size"
+        )
     return rgb, depth
 
 
@@ -166,8 +171,9 @@ def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]
     root = Path(root)
     if not root.is_dir():
         problem = f"data folder '{root}' is a file" if root.exists() else f"data folder not found: '{root}'"
-        raise InputError(f"{problem} (expected a folder of Cornell-format files such as pcd0100r.png "
-                         f"and pcd0100cpos.txt)")
+        raise InputError(
+            f"{problem} (expected a folder of Cornell-format files such as pcd0100r.png and pcd0100cpos.txt)"
+        )
     samples, missing, tables = [], [], {}
     for label in root.rglob("pcd*cpos.txt"):
         match = _LABEL_NAME.match(label.name)
@@ -181,16 +187,23 @@ def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]
         depth, negatives = folder / f"pcd{sample_id}d.tiff", folder / f"pcd{sample_id}cneg.txt"
         if folder not in tables:
             tables[folder] = _object_table(folder)
-        samples.append(CornellSample(
-            id=sample_id, rgb=rgb, positives=label,
-            negatives=negatives if negatives.is_file() else None,
-            depth=depth if depth.is_file() else None,
-            object_id=tables[folder].get(sample_id),
-        ))
+        samples.append(
+            CornellSample(
+                id=sample_id,
+                rgb=rgb,
+                positives=label,
+                negatives=negatives if negatives.is_file() else None,
+                depth=depth if depth.is_file() else None,
+                object_id=tables[folder].get(sample_id),
+            )
+        )
     if missing and warn_missing:
-        warnings.warn(f"skipped {len(missing)} label file(s) without their RGB image, e.g. '{missing[0]}'",
-                      stacklevel=2)
+        warnings.warn(
+            f"skipped {len(missing)} label file(s) without their RGB image, e.g. '{missing[0]}'", stacklevel=2
+        )
     if not samples:
-        raise InputError(f"no Cornell-format samples under '{root}': expected files named "
-                         f"pcdXXXXcpos.txt with a pcdXXXXr.png beside them")
+        raise InputError(
+            f"no Cornell-format samples under '{root}': expected files named "
+            f"pcdXXXXcpos.txt with a pcdXXXXr.png beside them"
+        )
     return sorted(samples, key=lambda s: (s.id, str(s.rgb)))

@@ -104,8 +104,9 @@ def _depth_array(depth) -> np.ndarray:
         raise InputError(f"expected a depth image of H x W numbers (metres), got {d.dtype} of shape {d.shape}")
     d = d.astype(np.float32)
     if not np.isfinite(d).all():
-        raise InputError("the depth image has NaN or infinite pixels: fill its holes first "
-                         "(agn_lite.cornell.load_depth does)")
+        raise InputError(
+            "the depth image has NaN or infinite pixels: fill its holes first (agn_lite.cornell.load_depth does)"
+        )
     return d
 
 
@@ -163,9 +164,18 @@ class GraspDataset(torch.utils.data.Dataset):
     Introduced in notebook 02.
     """
 
-    def __init__(self, samples: list[CornellSample], output_size: int = 224, input: str = "rgb",
-                 crop: str = "gt_centre", augment: bool | Augmentation = False, cache: bool = True,
-                 seed: int | None = None, warn: bool = True, target_stride: int = 1):
+    def __init__(
+        self,
+        samples: list[CornellSample],
+        output_size: int = 224,
+        input: str = "rgb",
+        crop: str = "gt_centre",
+        augment: bool | Augmentation = False,
+        cache: bool = True,
+        seed: int | None = None,
+        warn: bool = True,
+        target_stride: int = 1,
+    ):
         if input not in INPUT_CHANNELS:
             raise InputError(f"input must be one of {', '.join(INPUT_CHANNELS)}; got {input!r}")
         if crop not in CROPS:
@@ -181,8 +191,10 @@ class GraspDataset(torch.utils.data.Dataset):
         self.samples, self.rectangles, self.dropped, self.skipped_files = [], [], {}, []
         for sample in samples:
             if input != "rgb" and sample.depth is None:
-                raise InputError(f"input={input!r} needs depth, but '{sample.rgb.with_name(f'pcd{sample.id}d.tiff')}'"
-                                 f" is missing (RGB-only data: use input='rgb')")
+                raise InputError(
+                    f"input={input!r} needs depth, but '{sample.rgb.with_name(f'pcd{sample.id}d.tiff')}'"
+                    f" is missing (RGB-only data: use input='rgb')"
+                )
             rects, dropped = load_cornell_rectangles(sample.positives, return_dropped=True)
             if dropped:
                 self.dropped[sample.positives.name] = dropped
@@ -207,12 +219,15 @@ class GraspDataset(torch.utils.data.Dataset):
         if index in self._images:
             return self._images[index]
         sample = self.samples[index]
-        rgb, depth = load_images(sample.rgb if self.input != "depth" else None,
-                                 sample.depth if self.input != "rgb" else None)
+        rgb, depth = load_images(
+            sample.rgb if self.input != "depth" else None, sample.depth if self.input != "rgb" else None
+        )
         size = (rgb if rgb is not None else depth).shape[:2]
         if min(size) < self.output_size:
-            raise InputError(f"'{sample.rgb}' is {size[1]}x{size[0]}: smaller than the "
-                             f"{self.output_size}x{self.output_size} crop (expected Cornell's 640x480)")
+            raise InputError(
+                f"'{sample.rgb}' is {size[1]}x{size[0]}: smaller than the "
+                f"{self.output_size}x{self.output_size} crop (expected Cornell's 640x480)"
+            )
         if self.cache:
             self._images[index] = (rgb, depth)
         return rgb, depth
@@ -244,8 +259,11 @@ class GraspDataset(torch.utils.data.Dataset):
         depth = cv2.warpAffine(depth, matrix, **warp) if depth is not None else None
         rects = [GraspRectangle(c).transformed(matrix) for c in self.rectangles[index]]
         corners = np.stack([r.corners for r in rects]).astype(np.float32)
-        return (torch.from_numpy(preprocess(rgb, depth, self.input)), torch.from_numpy(self.targets(rects)),
-                torch.from_numpy(corners))
+        return (
+            torch.from_numpy(preprocess(rgb, depth, self.input)),
+            torch.from_numpy(self.targets(rects)),
+            torch.from_numpy(corners),
+        )
 
     def targets(self, rectangles) -> np.ndarray:
         """The 4 target maps of ``rectangles`` (in crop pixels), ``target_stride`` times coarser than the crop."""

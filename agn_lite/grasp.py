@@ -90,7 +90,7 @@ class Grasp:
         """The centre as an ``(x, y)`` array."""
         return np.array([self.x, self.y], dtype=float)
 
-    def to_rectangle(self) -> "GraspRectangle":
+    def to_rectangle(self) -> GraspRectangle:
         """The 4 corners of this grasp, ordered as in the Cornell files (p0 -> p1 = opening)."""
         c, s = math.cos(self.angle), math.sin(self.angle)
         opening = np.array([c, -s]) * self.width / 2  # screen y points down, hence -sin
@@ -150,14 +150,17 @@ class GraspRectangle:
             raise InputError(f"a grasp rectangle needs 4 corners of (x, y), got an array of shape {corners.shape}")
         problem = _corner_problem(corners)
         if problem:
-            raise InputError(f"a grasp rectangle needs 4 finite corners in order around it; got {problem}: "
-                             f"{corners.tolist()}")
+            raise InputError(
+                f"a grasp rectangle needs 4 finite corners in order around it; got {problem}: {corners.tolist()}"
+            )
         self.corners = corners
 
     def __repr__(self) -> str:
         x, y = self.center
-        return (f"GraspRectangle(center=({x:.1f}, {y:.1f}), angle={math.degrees(self.angle):.1f} deg, "
-                f"width={self.width:.1f}, length={self.length:.1f})")
+        return (
+            f"GraspRectangle(center=({x:.1f}, {y:.1f}), angle={math.degrees(self.angle):.1f} deg, "
+            f"width={self.width:.1f}, length={self.length:.1f})"
+        )
 
     @property
     def center(self) -> np.ndarray:
@@ -187,12 +190,12 @@ class GraspRectangle:
     def polygon(self) -> shapely.geometry.Polygon:
         return shapely.geometry.Polygon(self.corners)
 
-    def transformed(self, matrix) -> "GraspRectangle":
+    def transformed(self, matrix) -> GraspRectangle:
         """This rectangle under a 2x3 affine pixel transform (as used by ``cv2.warpAffine``)."""
         matrix = np.asarray(matrix, dtype=float)
         return GraspRectangle(self.corners @ matrix[:, :2].T + matrix[:, 2])
 
-    def scaled_width(self, factor: float) -> "GraspRectangle":
+    def scaled_width(self, factor: float) -> GraspRectangle:
         """The same rectangle with its opening scaled by ``factor`` about the centre, jaw unchanged."""
         g = self.to_grasp()
         g.width *= factor
@@ -222,8 +225,9 @@ def polygon_mask(corners, shape) -> np.ndarray:
         return mask
     ys, xs = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]  # broadcast to the box's grid
     edges = corners[[1, 2, 3, 0]] - corners
-    cross = (edges[:, 0, None, None] * (ys - corners[:, 1, None, None])
-             - edges[:, 1, None, None] * (xs - corners[:, 0, None, None]))
+    cross = edges[:, 0, None, None] * (ys - corners[:, 1, None, None]) - edges[:, 1, None, None] * (
+        xs - corners[:, 0, None, None]
+    )
     mask[y0:y1, x0:x1] = (cross >= 0).all(axis=0) | (cross <= 0).all(axis=0)
     return mask
 
@@ -266,8 +270,10 @@ def load_cornell_rectangles(path, return_dropped: bool = False):
     path = Path(path)
     rows = _parse_number_lines(path, None, 2)
     if len(rows) % 4:
-        raise InputError(f"{path}: {len(rows)} coordinate lines, but a rectangle takes 4 lines of 'x y' "
-                         f"(the last rectangle starts at line {rows[len(rows) // 4 * 4][0]})")
+        raise InputError(
+            f"{path}: {len(rows)} coordinate lines, but a rectangle takes 4 lines of 'x y' "
+            f"(the last rectangle starts at line {rows[len(rows) // 4 * 4][0]})"
+        )
     rectangles, dropped = [], Counter()
     for corners in np.array([values for _, values in rows], dtype=float).reshape(-1, 4, 2):
         problem = _corner_problem(corners) or ("zero area" if _area(corners) == 0 else None)

@@ -67,7 +67,7 @@ class GraspDetector:
         self.model, self.input = fold_batchnorm(model), input
 
     @classmethod
-    def from_checkpoint(cls, path, device="cpu") -> "GraspDetector":
+    def from_checkpoint(cls, path, device="cpu") -> GraspDetector:
         model, config = load_model(path, map_location=device)
         return cls(model, config["input"])
 

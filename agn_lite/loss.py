@@ -63,6 +63,8 @@ def attention_loss(alphas, quality: torch.Tensor, input_width: int, radius: floa
     """
     if not alphas:
         return quality.new_zeros(())
-    losses = [F.binary_cross_entropy(a.clamp(1e-6, 1 - 1e-6),
-                                     attention_target(quality, a.shape[-2:], input_width, radius)) for a in alphas]
+    losses = [
+        F.binary_cross_entropy(a.clamp(1e-6, 1 - 1e-6), attention_target(quality, a.shape[-2:], input_width, radius))
+        for a in alphas
+    ]
     return torch.stack(losses).mean()

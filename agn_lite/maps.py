@@ -70,12 +70,14 @@ def encode(q_map, angle_map, width_map) -> np.ndarray:
 
     Returns a float32 array of shape (4, H, W). Introduced in notebook 02.
     """
-    return np.stack([
-        q_map,
-        np.cos(2 * angle_map),
-        np.sin(2 * angle_map),
-        np.clip(width_map / WIDTH_SCALE, 0.0, 1.0),
-    ]).astype(np.float32)
+    return np.stack(
+        [
+            q_map,
+            np.cos(2 * angle_map),
+            np.sin(2 * angle_map),
+            np.clip(width_map / WIDTH_SCALE, 0.0, 1.0),
+        ]
+    ).astype(np.float32)
 
 
 def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
@@ -114,15 +116,16 @@ def _plateau_centre(labels: np.ndarray, stats: np.ndarray, k: int) -> tuple[int,
     x, y, w, h, area = stats[k]
     if area == 1:
         return x, y, 1.0
-    inside = np.pad(labels[y:y + h, x:x + w] == k, 1).astype(np.uint8)
+    inside = np.pad(labels[y : y + h, x : x + w] == k, 1).astype(np.uint8)
     depth = cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     cy, cx = np.nonzero(depth >= depth.max() - 0.5)
     best = np.argmin((cx - cx.mean()) ** 2 + (cy - cy.mean()) ** 2)
     return x + cx[best] - 1, y + cy[best] - 1, float(depth.max())
 
 
-def detect_grasps(q_map, angle_map, width_map, n: int = 1, min_distance: int = 20,
-                  threshold: float = 0.2, length_ratio: float = 0.5) -> list[Grasp]:
+def detect_grasps(
+    q_map, angle_map, width_map, n: int = 1, min_distance: int = 20, threshold: float = 0.2, length_ratio: float = 0.5
+) -> list[Grasp]:
     """The ``n`` best grasps: local maxima of ``q_map`` above ``threshold``, best first.
 
     A pixel is a peak when it equals the maximum of the ``(2 min_distance + 1)``-square
@@ -150,9 +153,16 @@ def detect_grasps(q_map, angle_map, width_map, n: int = 1, min_distance: int = 2
             continue
         kept.append(point)
         w = float(width_map[ys[i], xs[i]])
-        grasps.append(Grasp(float(xs[i]), float(ys[i]), float(angle_map[ys[i], xs[i]]), w,
-                            length_ratio * w, float(q_map[ys[i], xs[i]])))
+        grasps.append(
+            Grasp(
+                float(xs[i]),
+                float(ys[i]),
+                float(angle_map[ys[i], xs[i]]),
+                w,
+                length_ratio * w,
+                float(q_map[ys[i], xs[i]]),
+            )
+        )
         if len(grasps) == n:
             break
     return grasps
-

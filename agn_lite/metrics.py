@@ -26,6 +26,7 @@ from .paper import JACCARDS
 
 ANGLE_TOLERANCE_DEG = 30.0  # the rectangle metric's angle test
 
+
 def _as_list(pred) -> list:
     """Predictions as a list: ``None`` (no grasp found) is an empty one."""
     if pred is None:
@@ -88,8 +89,9 @@ def best_iou(pred, ground_truths, angle_tol_deg: float = ANGLE_TOLERANCE_DEG, me
     return best
 
 
-def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float = ANGLE_TOLERANCE_DEG,
-               method: str = "exact") -> bool:
+def is_correct(
+    pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float = ANGLE_TOLERANCE_DEG, method: str = "exact"
+) -> bool:
     """The rectangle metric for one image.
 
     ``pred`` is a :class:`Grasp`/:class:`GraspRectangle` or a list of them (top-k:
@@ -99,8 +101,9 @@ def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float 
     return best_iou(pred, ground_truths, angle_tol_deg, method) > jaccard
 
 
-def accuracy(predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float = ANGLE_TOLERANCE_DEG,
-             method: str = "exact") -> dict[float, float]:
+def accuracy(
+    predictions, ground_truths, jaccards=JACCARDS, angle_tol_deg: float = ANGLE_TOLERANCE_DEG, method: str = "exact"
+) -> dict[float, float]:
     """Fraction of images whose prediction is correct, for each Jaccard threshold.
 
     ``predictions[i]`` (a grasp or a list of grasps) is judged against
@@ -122,8 +125,9 @@ def point_correct(pred, ground_truths, max_distance: float = 20.0) -> bool:
     It ignores angle and width entirely, which is why the field moved to the
     rectangle metric; notebook 05 compares the two.
     """
-    return any(np.hypot(*(as_rectangle(p).center - gt.center)) <= max_distance
-               for p in _as_list(pred) for gt in ground_truths)
+    return any(
+        np.hypot(*(as_rectangle(p).center - gt.center)) <= max_distance for p in _as_list(pred) for gt in ground_truths
+    )
 
 
 def point_accuracy(predictions, ground_truths, max_distance: float = 20.0) -> float:

@@ -21,8 +21,8 @@ AGN (default RGB input: 7,262 learnable parameters; the paper says ~7.1k)::
 "sep" is a depthwise-separable convolution (:func:`_separable`): a 3×3 filter per
 channel, then a 1×1 conv mixing the channels -- about 9× fewer weights than a full 3×3
 conv, so the 7k budget buys 2-4× more channels and a receptive field of 143 px (each
-output pixel sees a 143 × 143 window: wider than the widest grasp). BatchNorm and ReLU follow every conv block. Each gate
-(:class:`AttentionGate`) takes the skip feature f (from the encoder) and the gating
+output pixel sees a 143 × 143 window: wider than the widest grasp). BatchNorm and ReLU
+follow every conv block. Each gate (:class:`AttentionGate`) takes the skip feature f (from the encoder) and the gating
 signal g (the decoder feature one level coarser, upsampled to f's grid) and scales every
 skip pixel by α in (0, 1); the alphas come back coarse to fine, [α2 (H/8), α1 (H/4)].
 :class:`FCN` is the same network with the two gates removed (the skip goes straight
@@ -124,14 +124,19 @@ class AttentionGate(nn.Module):
 
 def _conv(cin, cout, stride=1):
     # BatchNorm: measured on the synthetic set, the net learns angles within the CPU budget only with it.
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, padding=1, bias=False),
-                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)
+    )
 
 
 def _separable(cin, cout, stride=1, dilation=1):
     """Depthwise 3×3 (one filter per channel), pointwise 1×1 (mixing channels), BatchNorm, ReLU."""
-    return nn.Sequential(nn.Conv2d(cin, cin, 3, stride, padding=dilation, dilation=dilation, groups=cin, bias=False),
-                         Conv1x1(cin, cout, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+    return nn.Sequential(
+        nn.Conv2d(cin, cin, 3, stride, padding=dilation, dilation=dilation, groups=cin, bias=False),
+        Conv1x1(cin, cout, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
 
 
 class AGN(nn.Module):
@@ -170,13 +175,16 @@ class AGN(nn.Module):
     def _check(self, x):
         name = type(self).__name__
         if x.dim() != 4 or x.shape[1] != self.in_channels:
-            raise InputError(f"{name}({self.input!r}) expects N×{self.in_channels}×H×W input, "
-                             f"got shape {tuple(x.shape)}")
+            raise InputError(
+                f"{name}({self.input!r}) expects N×{self.in_channels}×H×W input, got shape {tuple(x.shape)}"
+            )
         h, w = x.shape[-2:]
         s = self.stride
         if h % s or w % s:
-            raise InputError(f"input of {h}×{w}: both sides must be divisible by {s} for {name}; "
-                             f"pad or resize (e.g. to {h // s * s or s}×{w // s * s or s})")
+            raise InputError(
+                f"input of {h}×{w}: both sides must be divisible by {s} for {name}; "
+                f"pad or resize (e.g. to {h // s * s or s}×{w // s * s or s})"
+            )
 
     def _skip(self, gate, f, g, alphas):
         if gate is None:
@@ -228,20 +236,27 @@ class GGCNN(nn.Module):
         self.in_channels = _channels(input)
         c = self.in_channels
         self.features = nn.Sequential(
-            nn.Conv2d(c, 32, 9, 3, padding=3), nn.ReLU(inplace=True),
-            nn.Conv2d(32, 16, 5, 2, padding=2), nn.ReLU(inplace=True),
-            nn.Conv2d(16, 8, 3, 2, padding=1), nn.ReLU(inplace=True),
-            nn.ConvTranspose2d(8, 8, 3, 2, padding=1, output_padding=1), nn.ReLU(inplace=True),
-            nn.ConvTranspose2d(8, 16, 5, 2, padding=2, output_padding=1), nn.ReLU(inplace=True),
-            nn.ConvTranspose2d(16, 32, 9, 3, padding=3, output_padding=1), nn.ReLU(inplace=True),
+            nn.Conv2d(c, 32, 9, 3, padding=3),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(32, 16, 5, 2, padding=2),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(16, 8, 3, 2, padding=1),
+            nn.ReLU(inplace=True),
+            nn.ConvTranspose2d(8, 8, 3, 2, padding=1, output_padding=1),
+            nn.ReLU(inplace=True),
+            nn.ConvTranspose2d(8, 16, 5, 2, padding=2, output_padding=1),
+            nn.ReLU(inplace=True),
+            nn.ConvTranspose2d(16, 32, 9, 3, padding=3, output_padding=1),
+            nn.ReLU(inplace=True),
         )
         # Four separate heads, as published (same count as one 2×2 conv with 4 outputs).
         self.heads = nn.ModuleList(nn.Conv2d(32, 1, 2) for _ in range(4))
 
     def forward(self, x, return_attention=False, upsample=True):  # upsample: AGN's option; GG-CNN is full-size
         if x.dim() != 4 or x.shape[1] != self.in_channels:
-            raise InputError(f"GGCNN({self.input!r}) expects N×{self.in_channels}×H×W input, "
-                             f"got shape {tuple(x.shape)}")
+            raise InputError(
+                f"GGCNN({self.input!r}) expects N×{self.in_channels}×H×W input, got shape {tuple(x.shape)}"
+            )
         h, w = x.shape[-2:]
         ph, pw = -h % 12, -w % 12
         if ph or pw:

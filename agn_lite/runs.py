@@ -58,8 +58,10 @@ def run_folder(out_dir, resume: bool = False, overwrite: bool = False):
             existing = [name for name in RUN_FILES if (out_dir / name).exists()]
             if existing and not resume:
                 if not overwrite:
-                    raise InputError(f"--out '{out_dir}' already holds a training run ({', '.join(existing)}): "
-                                     f"continue it with --resume, replace it with --overwrite, or choose another --out")
+                    raise InputError(
+                        f"--out '{out_dir}' already holds a training run ({', '.join(existing)}): "
+                        f"continue it with --resume, replace it with --overwrite, or choose another --out"
+                    )
                 for name in existing:
                     (out_dir / name).unlink()
             yield out_dir
@@ -86,10 +88,11 @@ def _lock(folder: Path, name: str):
                 # instant could both succeed: rare enough not to need more machinery.)
                 path.unlink(missing_ok=True)
                 continue
-            who = (f"pid {other['pid']} on {other['host']}, started {other['started']}" if other
-                   else "holder unknown")
-            raise InputError(f"--out '{folder}' is in use by another training run ({who}): wait for it to end "
-                             f"or choose another --out (if no such run is alive, delete '{path}')") from None
+            who = f"pid {other['pid']} on {other['host']}, started {other['started']}" if other else "holder unknown"
+            raise InputError(
+                f"--out '{folder}' is in use by another training run ({who}): wait for it to end "
+                f"or choose another --out (if no such run is alive, delete '{path}')"
+            ) from None
         except OSError as e:
             raise InputError(f"--out '{folder}': cannot write in it ({e.strerror})") from None
     with os.fdopen(fd, "w") as f:
@@ -136,13 +139,18 @@ def read_last_checkpoint(path, map_location="cpu") -> dict:
     payload = read_checkpoint(path, map_location)
     history = payload.get("history")
     try:
-        ok = (isinstance(payload.get("epoch"), int) and isinstance(payload.get("optimizer"), dict)
-              and isinstance(json.loads(history), dict))
+        ok = (
+            isinstance(payload.get("epoch"), int)
+            and isinstance(payload.get("optimizer"), dict)
+            and isinstance(json.loads(history), dict)
+        )
     except (TypeError, ValueError):
         ok = False
     if not ok:
-        raise InputError(f"--resume: '{path}' holds weights but no epoch, optimiser state and history (a best.pt?): "
-                         f"only the last.pt that train writes can be resumed")
+        raise InputError(
+            f"--resume: '{path}' holds weights but no epoch, optimiser state and history (a best.pt?): "
+            f"only the last.pt that train writes can be resumed"
+        )
     return payload
 
 
@@ -163,6 +171,7 @@ def repair_history(out_dir, history: dict) -> None:
 
 def changed_settings(old: dict, new: dict, keys) -> list[str]:
     """``"key: old -> new"`` for each of ``keys`` whose value differs; data folders are compared as resolved paths."""
+
     def same(key):
         if key == "data" and old.get(key) and new.get(key):
             return Path(old[key]).resolve() == Path(new[key]).resolve()

@@ -36,8 +36,9 @@ def _pick(samples, test_indices):
     return [s for i, s in enumerate(samples) if i not in test], [s for i, s in enumerate(samples) if i in test]
 
 
-def split_samples(samples: list[CornellSample], kind: str = "image", fraction: float = 0.1,
-                  seed: int = 0) -> tuple[list[CornellSample], list[CornellSample]]:
+def split_samples(
+    samples: list[CornellSample], kind: str = "image", fraction: float = 0.1, seed: int = 0
+) -> tuple[list[CornellSample], list[CornellSample]]:
     """Split into ``(train, test)`` with about ``fraction`` of the images in test.
 
     * ``kind="image"``: images shuffled with ``seed`` (the paper's "image-wise" split).
@@ -64,8 +65,10 @@ def split_samples(samples: list[CornellSample], kind: str = "image", fraction: f
         return _pick(samples, range(len(samples) - n_test, len(samples)))
     groups = _shuffled_objects(samples, rng)
     if len(groups) < 2:
-        raise InputError(f"an object-wise split (--split object) needs at least two objects; these "
-                         f"{len(samples)} samples show one (objects.csv)")
+        raise InputError(
+            f"an object-wise split (--split object) needs at least two objects; these "
+            f"{len(samples)} samples show one (objects.csv)"
+        )
     test: list[int] = []
     for group in groups[:-1]:  # the last object always stays in train
         if len(test) >= n_test:
@@ -111,8 +114,17 @@ def k_folds(samples: list[CornellSample], k: int = 5, kind: str = "image", seed:
         yield _pick(samples, fold)
 
 
-def make_splits(data, *, split: str, split_seed: int, test_fraction: float, val_fraction: float, folds: int = 0,
-                fold: int = 0, max_images: int | None = None):
+def make_splits(
+    data,
+    *,
+    split: str,
+    split_seed: int,
+    test_fraction: float,
+    val_fraction: float,
+    folds: int = 0,
+    fold: int = 0,
+    max_images: int | None = None,
+):
     """``(train, val, test)`` sample lists of the Cornell-format folder ``data``, reproducible from the settings.
 
     They depend on ``split_seed``, never on a run's ``seed``: runs that differ only in
@@ -123,8 +135,10 @@ def make_splits(data, *, split: str, split_seed: int, test_fraction: float, val_
     """
     samples = find_cornell_samples(data)[:max_images]
     if len(samples) < 3:
-        raise InputError(f"'{data}' holds {len(samples)} sample(s): a run needs at least 3, one each for "
-                         f"training, validation and test")
+        raise InputError(
+            f"'{data}' holds {len(samples)} sample(s): a run needs at least 3, one each for "
+            f"training, validation and test"
+        )
     if folds:
         trainval, test = list(k_folds(samples, folds, split, split_seed))[fold]
     elif test_fraction == 0:
@@ -132,7 +146,9 @@ def make_splits(data, *, split: str, split_seed: int, test_fraction: float, val_
     else:
         trainval, test = split_samples(samples, split, test_fraction, split_seed)
     if len(trainval) < 2:
-        raise InputError(f"--test-fraction {test_fraction} leaves {len(trainval)} of the {len(samples)} "
-                         f"samples in '{data}' for training and validation, which need at least 2")
+        raise InputError(
+            f"--test-fraction {test_fraction} leaves {len(trainval)} of the {len(samples)} "
+            f"samples in '{data}' for training and validation, which need at least 2"
+        )
     train, val = split_samples(trainval, split, val_fraction, split_seed + 1)
     return train, val, test

@@ -63,8 +63,13 @@ from .splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
 
 SCHEDULES = ("cosine", "constant")
 # The settings that take one of a few names: TrainConfig.validate and the command line both read them here.
-CHOICES = {"model": MODEL_NAMES, "input": tuple(INPUT_CHANNELS), "split": SPLIT_KINDS, "crop": CROPS,
-           "schedule": SCHEDULES}
+CHOICES = {
+    "model": MODEL_NAMES,
+    "input": tuple(INPUT_CHANNELS),
+    "split": SPLIT_KINDS,
+    "crop": CROPS,
+    "schedule": SCHEDULES,
+}
 
 
 @dataclass
@@ -95,7 +100,7 @@ class TrainConfig:
     normalisation: str = "rgb/255 minus image mean; depth minus mean, clipped to [-1, 1]"
     extra: dict = field(default_factory=dict)
 
-    def validate(self) -> "TrainConfig":
+    def validate(self) -> TrainConfig:
         """Check every setting (not the data folder) before any work; return self.
 
         Raises :class:`~agn_lite.errors.InputError` naming the first bad setting by its
@@ -195,7 +200,10 @@ def epoch_loader(dataset: GraspDataset, config: TrainConfig, epoch: int, rank: i
     dataset.rng = np.random.default_rng([config.seed, epoch, rank, 1])
     return torch.utils.data.DataLoader(
         torch.utils.data.Subset(dataset, epoch_indices(len(dataset), config, epoch, rank, world)),
-        batch_size=config.batch_size, num_workers=0, collate_fn=GraspDataset.collate)
+        batch_size=config.batch_size,
+        num_workers=0,
+        collate_fn=GraspDataset.collate,
+    )
 
 
 def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, config: TrainConfig) -> float:
@@ -216,8 +224,15 @@ def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, c
     return loss.item()
 
 
-def train(config: TrainConfig, out_dir, device: str = "auto", resume: bool = False, progress: bool = True,
-          overwrite: bool = False, on_epoch=None) -> dict:
+def train(
+    config: TrainConfig,
+    out_dir,
+    device: str = "auto",
+    resume: bool = False,
+    progress: bool = True,
+    overwrite: bool = False,
+    on_epoch=None,
+) -> dict:
     """Train one model; write ``best.pt``, ``last.pt`` and ``history.json`` into ``out_dir``.
 
     The settings are checked first (:meth:`TrainConfig.validate`), then ``out_dir`` is
@@ -242,8 +257,15 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
     torch.manual_seed(config.seed)
     train_samples, val_samples, test_samples = config.splits()
     model = build_model(config.model, config.input)
-    dataset = GraspDataset(train_samples, config.output_size, config.input, config.crop, augment=True, warn=False,
-                           target_stride=model.output_stride)  # targets on the grid of the maps the loss compares
+    dataset = GraspDataset(
+        train_samples,
+        config.output_size,
+        config.input,
+        config.crop,
+        augment=True,
+        warn=False,
+        target_stride=model.output_stride,
+    )  # targets on the grid of the maps the loss compares
     val_set = GraspDataset(val_samples, config.output_size, config.input, config.crop, warn=False)
     check_datasets(dataset, val_set)  # every image read now, one warning for the run's dropped labels
     initial_weights(model, config)
@@ -253,8 +275,14 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
         "parameters": count_parameters(model),
         "split_description": split_description(train_samples + val_samples + test_samples, config.split),
     }
-    history = {"config": saved_config, "epochs": [], "best_epoch": None,
-               "n_train": len(dataset), "n_val": len(val_set), "n_test": len(test_samples)}
+    history = {
+        "config": saved_config,
+        "epochs": [],
+        "best_epoch": None,
+        "n_train": len(dataset),
+        "n_val": len(val_set),
+        "n_test": len(test_samples),
+    }
     start = 0
     if resume:
         start, history = _resume(out_dir / "last.pt", saved_config, model, optimiser, device)
@@ -265,8 +293,12 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
     for epoch in range(start, config.epochs):
         net.train()
         losses = []
-        bar = tqdm(epoch_loader(dataset, config, epoch, rank, world), desc=f"epoch {epoch + 1}/{config.epochs}",
-                   leave=False, disable=not (progress and main))
+        bar = tqdm(
+            epoch_loader(dataset, config, epoch, rank, world),
+            desc=f"epoch {epoch + 1}/{config.epochs}",
+            leave=False,
+            disable=not (progress and main),
+        )
         for step, (inputs, targets, _) in enumerate(bar, start=epoch * config.batches_per_epoch):
             for group in optimiser.param_groups:  # set from the step number, so a resumed run matches
                 group["lr"] = config.lr * _lr_factor(config, step / (config.epochs * config.batches_per_epoch))
@@ -277,22 +309,35 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
         if not main:
             continue
         result = evaluate_model(model, val_set)
-        record = {"epoch": epoch + 1, "train_loss": float(np.mean(losses)), "val_loss": result["loss"],
-                  "val_accuracy": result["accuracy"]["0.25"], "val_iou": result["mean_iou"]}
+        record = {
+            "epoch": epoch + 1,
+            "train_loss": float(np.mean(losses)),
+            "val_loss": result["loss"],
+            "val_accuracy": result["accuracy"]["0.25"],
+            "val_iou": result["mean_iou"],
+        }
         history["epochs"].append(record)
         best = history["best_epoch"] is None or _better(record, history["epochs"][history["best_epoch"] - 1])
         if best:
             history["best_epoch"] = epoch + 1
             save_checkpoint(out_dir / "best.pt", model, saved_config, epoch=epoch + 1, validation=record)
-        save_checkpoint(out_dir / "last.pt", model, saved_config, epoch=epoch + 1,
-                        optimizer=optimiser.state_dict(), history=json.dumps(history))
+        save_checkpoint(
+            out_dir / "last.pt",
+            model,
+            saved_config,
+            epoch=epoch + 1,
+            optimizer=optimiser.state_dict(),
+            history=json.dumps(history),
+        )
         write_json(out_dir / "history.json", history)
         if on_epoch is not None:
             on_epoch(record)
         if progress:
-            tqdm.write(f"epoch {epoch + 1:3d}/{config.epochs}  loss {record['train_loss']:.4f}  "
-                       f"val loss {record['val_loss']:.4f}  val acc@0.25 {record['val_accuracy']:.3f}  "
-                       f"val IoU {record['val_iou']:.3f}{'  *best' if best else ''}")
+            tqdm.write(
+                f"epoch {epoch + 1:3d}/{config.epochs}  loss {record['train_loss']:.4f}  "
+                f"val loss {record['val_loss']:.4f}  val acc@0.25 {record['val_accuracy']:.3f}  "
+                f"val IoU {record['val_iou']:.3f}{'  *best' if best else ''}"
+            )
     if world > 1:
         digests = [None] * world
         dist.all_gather_object(digests, _weights_digest(model))
@@ -317,9 +362,10 @@ def _better(a: dict, b: dict) -> bool:
     return (a["val_accuracy"], -a["val_loss"]) > (b["val_accuracy"], -b["val_loss"])
 
 
-_RESUME_KEYS = ("data", "model", "input", "batch_size", "batches_per_epoch", "lr", "seed", "split_seed", "split",
-                "positive_weight", "schedule", "attention_loss", "init", "test_fraction", "val_fraction",
-                "folds", "fold", "output_size", "crop", "max_images")
+# What a resumed run must share with its last.pt: every setting but the length (see _resume) and the notes.
+_RESUME_KEYS = tuple(
+    f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("epochs", "normalisation", "extra")
+)
 
 
 def _resume(path: Path, config: dict, model, optimiser, device):

@@ -76,8 +76,9 @@ def world(tmp_path_factory) -> Path:
     for label in _samples(w / "badlabel", 4).glob("*cpos.txt"):
         label.write_text("1 1\n5 1\n5 3\n1 3\n7 7\n")
     (_samples(w / "badobjects", 4) / "objects.csv").write_text("image,name\n0100,mug\n")
-    (_samples(w / "oneobject", 4) / "objects.csv").write_text("id,object\n" + "".join(
-        f"{100 + i:04d},mug\n" for i in range(4)))
+    (_samples(w / "oneobject", 4) / "objects.csv").write_text(
+        "id,object\n" + "".join(f"{100 + i:04d},mug\n" for i in range(4))
+    )
     train(TrainConfig(data=str(data), **API_TINY), w / "run", progress=False)
     (w / "bestonly").mkdir()
     shutil.copy(w / "run" / "best.pt", w / "bestonly" / "last.pt")
@@ -113,16 +114,19 @@ def world(tmp_path_factory) -> Path:
     _checkpoint(w / "noconfig.pt", {"format": FORMAT, "state_dict": state})
     _checkpoint(w / "configlist.pt", {"format": FORMAT, "config": ["fcn"], "state_dict": state})
     _checkpoint(w / "nostate.pt", {"format": FORMAT, "config": config})
-    _checkpoint(w / "badmodel.pt", {"format": FORMAT, "config": {"model": "resnet", "input": "rgb"},
-                                    "state_dict": state})
+    _checkpoint(
+        w / "badmodel.pt", {"format": FORMAT, "config": {"model": "resnet", "input": "rgb"}, "state_dict": state}
+    )
     _checkpoint(w / "noinput.pt", {"format": FORMAT, "config": {"model": "fcn"}, "state_dict": state})
     return w
 
 
 def snapshot(folder: Path) -> dict:
     """Every file (by content hash) and folder under ``folder``: any change shows as a difference."""
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"
-            for p in sorted(folder.rglob("*"))}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"
+        for p in sorted(folder.rglob("*"))
+    }
 
 
 # (case id, argv, what the one error line must contain)
@@ -145,7 +149,11 @@ CLI_CASES = [
     ("train-lr-nan", [*TRAIN, "--out", "new", "--lr", "nan"], ["--lr", "above 0"]),
     ("train-lr-inf", [*TRAIN, "--out", "new", "--lr", "inf"], ["--lr", "above 0"]),
     ("train-positive-weight", [*TRAIN, "--out", "new", "--positive-weight", "-1"], ["--positive-weight"]),
-    ("train-test-fraction-negative", [*TRAIN, "--out", "new", "--test-fraction", "-0.1"], ["--test-fraction", "between"]),
+    (
+        "train-test-fraction-negative",
+        [*TRAIN, "--out", "new", "--test-fraction", "-0.1"],
+        ["--test-fraction", "between"],
+    ),
     ("train-val-fraction-big", [*TRAIN, "--out", "new", "--val-fraction", "1.5"], ["--val-fraction", "between"]),
     ("train-test-fraction-all", [*TRAIN, "--out", "new", "--test-fraction", "0.95"], ["--test-fraction", "at least 2"]),
     ("train-seed-negative", [*TRAIN, "--out", "new", "--seed", "-1"], ["--seed", "from 0"]),
@@ -162,17 +170,29 @@ CLI_CASES = [
     ("train-resume-and-overwrite", [*TRAIN, "--out", "run", "--resume", "--overwrite"], ["--resume", "--overwrite"]),
     ("train-data-missing", ["train", "--data", "nowhere", *TINY, "--out", "new"], ["data folder not found", "nowhere"]),
     ("train-data-empty-string", ["train", "--data", "", *TINY, "--out", "new"], ["--data", "empty string"]),
-    ("train-data-bad-objects-csv", ["train", "--data", "badobjects", *TINY, "--out", "new"],
-     ["badobjects/objects.csv", "id,object"]),
-    ("train-one-object", [*TRAIN, "--out", "new", "--split", "object", "--data", "oneobject"],
-     ["--split object", "two objects"]),
+    (
+        "train-data-bad-objects-csv",
+        ["train", "--data", "badobjects", *TINY, "--out", "new"],
+        ["badobjects/objects.csv", "id,object"],
+    ),
+    (
+        "train-one-object",
+        [*TRAIN, "--out", "new", "--split", "object", "--data", "oneobject"],
+        ["--split object", "two objects"],
+    ),
     ("train-data-file", ["train", "--data", "notes.txt", *TINY, "--out", "new"], ["notes.txt", "is a file"]),
     ("train-data-empty", ["train", "--data", "empty", *TINY, "--out", "new"], ["no Cornell-format samples", "empty"]),
     ("train-data-two", ["train", "--data", "two", *TINY, "--out", "new"], ["two", "at least 3"]),
-    ("train-data-corrupt-image", ["train", "--data", "corrupt", *TINY, "--out", "new"],
-     ["corrupt/pcd010", "r.png", "empty"]),
-    ("train-data-bad-label", ["train", "--data", "badlabel", *TINY, "--out", "new"],
-     ["badlabel/pcd01", "cpos.txt", "4 lines"]),
+    (
+        "train-data-corrupt-image",
+        ["train", "--data", "corrupt", *TINY, "--out", "new"],
+        ["corrupt/pcd010", "r.png", "empty"],
+    ),
+    (
+        "train-data-bad-label",
+        ["train", "--data", "badlabel", *TINY, "--out", "new"],
+        ["badlabel/pcd01", "cpos.txt", "4 lines"],
+    ),
     ("train-depth-missing", [*TRAIN, "--out", "new", "--input", "depth"], ["input='depth'", "d.tiff", "missing"]),
     ("eval-missing", ["evaluate", "--checkpoint", "missing.pt"], ["checkpoint not found", "missing.pt"]),
     ("eval-folder", ["evaluate", "--checkpoint", "data"], ["checkpoint", "data", "is a folder"]),
@@ -195,8 +215,11 @@ CLI_CASES = [
     ("eval-jaccard-second", ["evaluate", "--checkpoint", "fcn.pt", "--jaccard", "0.25", "-0.1"], ["--jaccard"]),
     ("eval-angle-negative", ["evaluate", "--checkpoint", "fcn.pt", "--angle", "-5"], ["--angle", "from 0 to 90"]),
     ("eval-angle-nan", ["evaluate", "--checkpoint", "fcn.pt", "--angle", "nan"], ["--angle", "from 0 to 90"]),
-    ("eval-corrupt-image", ["evaluate", "--checkpoint", "fcn.pt", "--data", "corrupt", "--subset", "all"],
-     ["corrupt/pcd0101r.png", "empty"]),
+    (
+        "eval-corrupt-image",
+        ["evaluate", "--checkpoint", "fcn.pt", "--data", "corrupt", "--subset", "all"],
+        ["corrupt/pcd0101r.png", "empty"],
+    ),
     ("eval-too-few", ["evaluate", "--checkpoint", "fcn.pt", "--data", "two", "--subset", "test"], ["at least 3"]),
     ("predict-empty", ["predict", "empty.png", "--checkpoint", "fcn.pt"], ["empty.png", "empty"]),
     ("predict-truncated", ["predict", "trunc.png", "--checkpoint", "fcn.pt"], ["trunc.png", "not a valid image"]),
@@ -205,39 +228,75 @@ CLI_CASES = [
     ("predict-out-empty", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", ""], ["--out", "empty string"]),
     ("predict-missing", ["predict", "missing.png", "--checkpoint", "fcn.pt"], ["image not found", "missing.png"]),
     ("predict-folder", ["predict", "data", "--checkpoint", "fcn.pt"], ["image", "data", "is a folder"]),
-    ("predict-out-is-input", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "img.png"],
-     ["--out", "img.png", "input"]),
-    ("predict-out-is-input-overwrite", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "./img.png",
-                                        "--overwrite"], ["--out", "input"]),
-    ("predict-out-exists", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "existing.png"],
-     ["--out", "existing.png", "already exists", "--overwrite"]),
-    ("predict-out-no-extension", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "overlay"],
-     ["--out", "overlay", ".png"]),
-    ("predict-out-unknown-extension", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "overlay.xyz"],
-     ["--out", "overlay.xyz", ".png"]),
-    ("predict-out-folder", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "data"],
-     ["--out", "data", "is a folder"]),
-    ("predict-out-under-file", ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "notes.txt/o.png"],
-     ["--out", "cannot be made"]),
+    (
+        "predict-out-is-input",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "img.png"],
+        ["--out", "img.png", "input"],
+    ),
+    (
+        "predict-out-is-input-overwrite",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "./img.png", "--overwrite"],
+        ["--out", "input"],
+    ),
+    (
+        "predict-out-exists",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "existing.png"],
+        ["--out", "existing.png", "already exists", "--overwrite"],
+    ),
+    (
+        "predict-out-no-extension",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "overlay"],
+        ["--out", "overlay", ".png"],
+    ),
+    (
+        "predict-out-unknown-extension",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "overlay.xyz"],
+        ["--out", "overlay.xyz", ".png"],
+    ),
+    (
+        "predict-out-folder",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "data"],
+        ["--out", "data", "is a folder"],
+    ),
+    (
+        "predict-out-under-file",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--out", "notes.txt/o.png"],
+        ["--out", "cannot be made"],
+    ),
     ("predict-n-0", ["predict", "img.png", "--checkpoint", "fcn.pt", "--n", "0"], ["--n", ">= 1"]),
     ("predict-n-negative", ["predict", "img.png", "--checkpoint", "fcn.pt", "--n", "-2"], ["--n", ">= 1"]),
-    ("predict-rgbd-sizes", ["predict", "img.png", "--checkpoint", "rgbd.pt", "--depth", "depth_small.tiff"],
-     ["depth_small.tiff", "img.png", "same size"]),
+    (
+        "predict-rgbd-sizes",
+        ["predict", "img.png", "--checkpoint", "rgbd.pt", "--depth", "depth_small.tiff"],
+        ["depth_small.tiff", "img.png", "same size"],
+    ),
     ("predict-rgbd-no-depth", ["predict", "img.png", "--checkpoint", "rgbd.pt"], ["rgbd.pt", "--depth"]),
-    ("predict-depth-not-float", ["predict", "img.png", "--checkpoint", "rgbd.pt", "--depth", "img.png"],
-     ["img.png", "single-channel float32"]),
-    ("predict-depth-as-image", ["predict", "depth.tiff", "--checkpoint", "fcn.pt"],
-     ["depth.tiff", "not an 8-bit colour image", "float32"]),
-    ("predict-depth-for-rgb", ["predict", "img.png", "--checkpoint", "fcn.pt", "--depth", "depth.tiff"],
-     ["fcn.pt", "rgb input only"]),
+    (
+        "predict-depth-not-float",
+        ["predict", "img.png", "--checkpoint", "rgbd.pt", "--depth", "img.png"],
+        ["img.png", "single-channel float32"],
+    ),
+    (
+        "predict-depth-as-image",
+        ["predict", "depth.tiff", "--checkpoint", "fcn.pt"],
+        ["depth.tiff", "not an 8-bit colour image", "float32"],
+    ),
+    (
+        "predict-depth-for-rgb",
+        ["predict", "img.png", "--checkpoint", "fcn.pt", "--depth", "depth.tiff"],
+        ["fcn.pt", "rgb input only"],
+    ),
     ("bench-runs-0", ["bench", "--runs", "0"], ["--runs", ">= 1"]),
     ("bench-runs-negative", ["bench", "--runs", "-5"], ["--runs", ">= 1"]),
     ("bench-device-unknown", ["bench", "--device", "tpu"], ["--device", "tpu"]),
     ("reproduce-out-file", ["reproduce", "--out", "notes.txt"], ["--out", "notes.txt", "is a file"]),
     ("reproduce-out-under-file", ["reproduce", "--out", "notes.txt/rep"], ["--out", "cannot be made"]),
     ("reproduce-device-unknown", ["reproduce", "--device", "tpu"], ["--device", "tpu"]),
-    ("reproduce-data-missing", ["reproduce", "--data", "nowhere", "--quick", "--out", "rep"],
-     ["data folder not found", "nowhere"]),
+    (
+        "reproduce-data-missing",
+        ["reproduce", "--data", "nowhere", "--quick", "--out", "rep"],
+        ["data folder not found", "nowhere"],
+    ),
     ("unknown-command", ["fly"], ["invalid choice", "fly"]),
 ]
 
@@ -272,17 +331,23 @@ API_CASES = [
     ("detect-n-0", lambda w: detect_grasps(np.ones((9, 9)), np.zeros((9, 9)), np.ones((9, 9)), n=0), ["n", ">= 1"]),
     ("preprocess-float", lambda w: preprocess(np.full((8, 8, 3), 0.5)), ["float64", "uint8"]),
     ("preprocess-rgba", lambda w: preprocess(np.zeros((8, 8, 4), np.uint8)), ["H x W x 3"]),
-    ("preprocess-sizes", lambda w: preprocess(np.zeros((8, 8, 3), np.uint8), np.zeros((4, 4)), "rgbd"),
-     ["same size"]),
+    ("preprocess-sizes", lambda w: preprocess(np.zeros((8, 8, 3), np.uint8), np.zeros((4, 4)), "rgbd"), ["same size"]),
     ("preprocess-nan-depth", lambda w: preprocess(depth=np.full((8, 8), np.nan), input="depth"), ["NaN"]),
-    ("detector-float-image", lambda w: GraspDetector.from_checkpoint(w / "fcn.pt")(np.ones((16, 16, 3))),
-     ["uint8"]),
+    ("detector-float-image", lambda w: GraspDetector.from_checkpoint(w / "fcn.pt")(np.ones((16, 16, 3))), ["uint8"]),
     ("config-epochs-float", lambda w: TrainConfig(data="data", epochs=2.5).validate(), ["--epochs", "whole"]),
     ("config-model", lambda w: TrainConfig(data="data", model="resnet").validate(), ["--model", "resnet"]),
-    ("train-batches-0", lambda w: train(TrainConfig(data=str(w / "data"), **API_TINY | {"batches_per_epoch": 0}),
-                                        w / "new", progress=False), ["--batches-per-epoch"]),
-    ("train-existing-run", lambda w: train(TrainConfig(data=str(w / "data"), **API_TINY), w / "run",
-                                           progress=False), ["already holds a training run"]),
+    (
+        "train-batches-0",
+        lambda w: train(
+            TrainConfig(data=str(w / "data"), **API_TINY | {"batches_per_epoch": 0}), w / "new", progress=False
+        ),
+        ["--batches-per-epoch"],
+    ),
+    (
+        "train-existing-run",
+        lambda w: train(TrainConfig(data=str(w / "data"), **API_TINY), w / "run", progress=False),
+        ["already holds a training run"],
+    ),
     ("read-empty-checkpoint", lambda w: read_checkpoint(w / "empty.pt"), ["empty.pt", "empty"]),
     ("load-nan-weights", lambda w: load_model(w / "nan.pt"), ["non-finite weights"]),
     ("detector-garbage", lambda w: GraspDetector.from_checkpoint(w / "garbage.pt"), ["garbage.pt"]),
@@ -327,7 +392,7 @@ def test_a_second_run_on_the_same_folder_refuses_naming_the_first(tiny_dataset, 
 
     monkeypatch.setattr(train_module, "evaluate_model", start_a_second_run_meanwhile)
     assert cli(capsys, *argv)[0] == 0
-    (code, _, err), = second
+    ((code, _, err),) = second
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "in use by another training run" in err and f"pid {os.getpid()}" in err and str(out) in err
     assert sorted(p.name for p in out.iterdir()) == ["best.pt", "history.json", "last.pt"]  # lock gone
@@ -352,8 +417,10 @@ def test_retraining_needs_resume_or_overwrite(tiny_dataset, tmp_path, capsys):
     code, _, err = cli(capsys, *argv, "--seed", "1")
     assert code == 2 and "--resume" in err and "--overwrite" in err and snapshot(tmp_path) == before
     assert cli(capsys, *argv, "--seed", "1", "--overwrite")[0] == 0
-    assert read_checkpoint(out / "last.pt")["config"]["seed"] == 1 and read_checkpoint(out / "best.pt")["config"][
-        "seed"] == 1
+    assert (
+        read_checkpoint(out / "last.pt")["config"]["seed"] == 1
+        and read_checkpoint(out / "best.pt")["config"]["seed"] == 1
+    )
 
 
 def test_predict_never_writes_over_its_input(world, tmp_path, capsys):
@@ -369,7 +436,9 @@ def test_predict_never_writes_over_its_input(world, tmp_path, capsys):
     assert cli(capsys, "predict", image, "--checkpoint", world / "fcn.pt", "--out", overlay)[0] == 2
     assert cli(capsys, "predict", image, "--checkpoint", world / "fcn.pt", "--out", overlay, "--overwrite")[0] == 0
     assert cv2.imread(str(overlay)).shape == (48, 64, 3) and sorted(p.name for p in tmp_path.iterdir()) == [
-        "overlay.png", "scene.png"]  # atomic: no temporary file left
+        "overlay.png",
+        "scene.png",
+    ]  # atomic: no temporary file left
 
 
 def test_a_kill_between_last_pt_and_history_json_is_repaired_on_resume(tiny_dataset, tmp_path, monkeypatch):
@@ -400,8 +469,9 @@ def test_a_kill_between_last_pt_and_history_json_is_repaired_on_resume(tiny_data
 def test_resume_compares_data_folders_as_paths(tiny_dataset, tmp_path):
     extended = API_TINY | {"epochs": 2, "schedule": "constant"}
     train(TrainConfig(data=str(tiny_dataset), **API_TINY | {"schedule": "constant"}), tmp_path / "c", progress=False)
-    history = train(TrainConfig(data=f"{tiny_dataset}{os.sep}", **extended), tmp_path / "c", resume=True,
-                    progress=False)
+    history = train(
+        TrainConfig(data=f"{tiny_dataset}{os.sep}", **extended), tmp_path / "c", resume=True, progress=False
+    )
     assert [e["epoch"] for e in history["epochs"]] == [1, 2]
 
 
@@ -411,8 +481,11 @@ def test_an_unwritable_out_is_refused_before_any_work(tiny_dataset, tmp_path, mo
 
     monkeypatch.setattr(checks_module.tempfile, "TemporaryFile", no_write)  # as in a read-only folder
     monkeypatch.setattr(train_module, "make_splits", lambda *a, **k: pytest.fail("the data was read first"))
-    for argv in (["train", "--data", tiny_dataset, *TINY, "--out", tmp_path / "run"],
-                 ["synth", "--out", tmp_path / "set", "--n", "1"], ["reproduce", "--out", tmp_path / "rep"]):
+    for argv in (
+        ["train", "--data", tiny_dataset, *TINY, "--out", tmp_path / "run"],
+        ["synth", "--out", tmp_path / "set", "--n", "1"],
+        ["reproduce", "--out", tmp_path / "rep"],
+    ):
         code, _, err = cli(capsys, *argv)
         assert code == 2 and "cannot write in" in err and "Permission denied" in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny"]
@@ -449,11 +522,20 @@ def test_dropped_rectangles_are_one_warning_per_run_naming_the_files(tiny_datase
 
 def test_unusable_label_rectangles_are_dropped_with_their_reason(tmp_path):
     path = tmp_path / "pcd0100cpos.txt"
-    path.write_text("1 1\n5 1\n5 3\n1 3\n"  # good
-                    "nan 1\n5 1\n5 3\n1 3\n" "1e308 1\n5 1\n5 3\n1 3\n" "1 1\n5 1\n5 1\n1 1\n" "1 1\n5 3\n5 1\n1 3\n")
+    path.write_text(
+        "1 1\n5 1\n5 3\n1 3\n"  # good
+        "nan 1\n5 1\n5 3\n1 3\n"
+        "1e308 1\n5 1\n5 3\n1 3\n"
+        "1 1\n5 1\n5 1\n1 1\n"
+        "1 1\n5 3\n5 1\n1 3\n"
+    )
     rects, dropped = load_cornell_rectangles(path, return_dropped=True)
-    assert len(rects) == 1 and dropped == {"non-finite corners": 1, "corners beyond 1e+06 px": 1, "zero area": 1,
-                                           "corners out of order": 1}
+    assert len(rects) == 1 and dropped == {
+        "non-finite corners": 1,
+        "corners beyond 1e+06 px": 1,
+        "zero area": 1,
+        "corners out of order": 1,
+    }
     with pytest.warns(UserWarning, match=r"pcd0100cpos\.txt: dropped 4 rectangle"):
         load_cornell_rectangles(path)
 
@@ -482,8 +564,10 @@ def test_grayscale_is_accepted_as_three_equal_channels():
 def test_history_json_is_always_valid_json(tmp_path):
     write_json(tmp_path / "h.json", {"loss": float("nan"), "epochs": [{"val": math.inf}, 1.5]})
     text = (tmp_path / "h.json").read_text()
-    assert json.loads(text, parse_constant=lambda name: pytest.fail(name)) == {"loss": None,
-                                                                               "epochs": [{"val": None}, 1.5]}
+    assert json.loads(text, parse_constant=lambda name: pytest.fail(name)) == {
+        "loss": None,
+        "epochs": [{"val": None}, 1.5],
+    }
 
 
 def test_evaluate_says_what_it_evaluates(world, monkeypatch, capsys):

@@ -5,8 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from agn_lite.camera import (KINECT_K, RobotGrasp, camera_to_robot, depth_at, grasp_to_robot,
-                             intrinsics, look_down_transform, pixel_to_camera, transform)
+from agn_lite.camera import (
+    KINECT_K,
+    RobotGrasp,
+    camera_to_robot,
+    depth_at,
+    grasp_to_robot,
+    intrinsics,
+    look_down_transform,
+    pixel_to_camera,
+    transform,
+)
 from agn_lite.grasp import Grasp
 
 

@@ -22,8 +22,11 @@ def run(capsys, *argv):
 @pytest.fixture
 def checkpoint(tmp_path):
     path = tmp_path / "agn.pt"
-    save_checkpoint(path, build_model("agn"), {"model": "agn", "input": "rgb", "seed": 0, "split": "image",
-                                               "test_fraction": 0.2, "val_fraction": 0.2})
+    save_checkpoint(
+        path,
+        build_model("agn"),
+        {"model": "agn", "input": "rgb", "seed": 0, "split": "image", "test_fraction": 0.2, "val_fraction": 0.2},
+    )
     return path
 
 
@@ -35,8 +38,10 @@ def test_user_mistakes_exit_2_with_one_line(capsys, tmp_path, checkpoint):
         (["predict", str(tmp_path / "broken.png"), "--checkpoint", str(checkpoint)], "not a valid image"),
         (["predict", str(tmp_path / "missing.png"), "--checkpoint", str(checkpoint)], "image not found"),
         (["evaluate", "--checkpoint", str(tmp_path / "broken.png")], "not a checkpoint of this kit"),
-        (["predict", str(tmp_path / "broken.png"), "--checkpoint", str(checkpoint), "--depth", "d.tiff"],
-         "takes rgb input only"),
+        (
+            ["predict", str(tmp_path / "broken.png"), "--checkpoint", str(checkpoint), "--depth", "d.tiff"],
+            "takes rgb input only",
+        ),
     ]
     for argv, message in cases:
         code, _, err = run(capsys, *argv)
@@ -49,8 +54,18 @@ def test_predict_json_and_overlay(capsys, tmp_path, checkpoint):
     cv2.rectangle(image, (50, 30), (70, 70), (20, 20, 200), -1)
     cv2.imwrite(str(tmp_path / "scene.png"), image)
     out_png = tmp_path / "overlay.png"
-    code, out, _ = run(capsys, "predict", str(tmp_path / "scene.png"), "--checkpoint", str(checkpoint),
-                       "--json", "--out", str(out_png), "--n", "3")
+    code, out, _ = run(
+        capsys,
+        "predict",
+        str(tmp_path / "scene.png"),
+        "--checkpoint",
+        str(checkpoint),
+        "--json",
+        "--out",
+        str(out_png),
+        "--n",
+        "3",
+    )
     assert code == 0
     result = json.loads(out)
     assert result["image"].endswith("scene.png") and isinstance(result["grasps"], list)
@@ -64,8 +79,22 @@ def test_predict_rejects_odd_sizes_never(capsys, tmp_path, checkpoint):
 
 
 def test_evaluate_json_on_all_samples(capsys, tiny_dataset, checkpoint):
-    code, out, _ = run(capsys, "evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_dataset),
-                       "--subset", "all", "--json", "--crop", "image_centre", "--jaccard", "0.25", "0.3")
+    code, out, _ = run(
+        capsys,
+        "evaluate",
+        "--checkpoint",
+        str(checkpoint),
+        "--data",
+        str(tiny_dataset),
+        "--subset",
+        "all",
+        "--json",
+        "--crop",
+        "image_centre",
+        "--jaccard",
+        "0.25",
+        "0.3",
+    )
     assert code == 0
     result = json.loads(out)
     assert result["n_images"] == 12 and result["crop"] == "image_centre" and result["model"] == "agn"
@@ -78,8 +107,12 @@ def test_evaluate_test_subset_uses_the_checkpoints_split(capsys, tiny_dataset, c
 
 
 def test_module_entry_point_exits_2_without_traceback(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "agn_lite", "evaluate", "--checkpoint", str(tmp_path / "x.pt")],
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-m", "agn_lite", "evaluate", "--checkpoint", str(tmp_path / "x.pt")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 2 and "Traceback" not in done.stderr and "checkpoint not found" in done.stderr
 
 
@@ -90,8 +123,24 @@ def test_doctor_prints_widget_versions(capsys):
 
 def test_k_fold_training_then_one_evaluate_over_the_folds(capsys, tiny_dataset, tmp_path):
     out = tmp_path / "cv"
-    code, text, _ = run(capsys, "train", "--data", str(tiny_dataset), "--model", "fcn", "--epochs", "1",
-                        "--batches-per-epoch", "1", "--batch-size", "2", "--folds", "3", "--out", str(out))
+    code, text, _ = run(
+        capsys,
+        "train",
+        "--data",
+        str(tiny_dataset),
+        "--model",
+        "fcn",
+        "--epochs",
+        "1",
+        "--batches-per-epoch",
+        "1",
+        "--batch-size",
+        "2",
+        "--folds",
+        "3",
+        "--out",
+        str(out),
+    )
     assert code == 0 and "fold 3 of 3" in text and "fold*/best.pt" in text
     checkpoints = sorted(str(p) for p in out.glob("fold*/best.pt"))
     assert len(checkpoints) == 3

@@ -4,13 +4,13 @@ import torch
 
 from agn_lite.cornell import CornellSample, find_cornell_samples, load_rgb
 from agn_lite.data import GraspDataset, preprocess
-from agn_lite.splits import k_folds, split_description, split_samples
 from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp, GraspRectangle
-
-from .samples import write_sample
 from agn_lite.maps import decode, detect_grasps
 from agn_lite.metrics import is_correct
+from agn_lite.splits import k_folds, split_description, split_samples
+
+from .samples import write_sample
 
 
 @pytest.fixture
@@ -100,8 +100,12 @@ def test_sample_without_usable_rectangles_is_skipped_and_counted(tmp_path):
 
 
 def fake(n, objects=None):
-    return [CornellSample(id=f"{i:04d}", rgb=None, positives=None,
-                          object_id=None if objects is None else f"obj{i // objects}") for i in range(n)]
+    return [
+        CornellSample(
+            id=f"{i:04d}", rgb=None, positives=None, object_id=None if objects is None else f"obj{i // objects}"
+        )
+        for i in range(n)
+    ]
 
 
 def test_image_split_is_a_seeded_shuffle():
@@ -135,7 +139,7 @@ def test_k_folds_are_disjoint_and_cover_everything(kind, objects):
     ids = [s.id for t in tests for s in t]
     assert len(tests) == 5 and sorted(ids) == [s.id for s in samples] and min(map(len, tests)) >= 4
     if objects:
-        for (train, test) in k_folds(samples, 5, kind):
+        for train, test in k_folds(samples, 5, kind):
             assert not {s.object_id for s in train} & {s.object_id for s in test}
 
 

@@ -4,10 +4,13 @@ from agn_lite.doctor import problems, versions
 
 def test_doctor_flags_a_widget_version_mismatch():
     assert problems({"ipywidgets": "8.1.9", "jupyterlab_widgets": "3.0.17", "torch": "2.13.0"}) == []
-    assert "needs jupyterlab_widgets 3.x" in problems({"ipywidgets": "8.1.9", "jupyterlab_widgets": "1.1.0",
-                                                      "torch": "2.13.0"})[0]
-    assert "ipywidgets is not installed" in problems({"ipywidgets": "missing", "jupyterlab_widgets": "3.0.0",
-                                                     "torch": "x"})
+    assert (
+        "needs jupyterlab_widgets 3.x"
+        in problems({"ipywidgets": "8.1.9", "jupyterlab_widgets": "1.1.0", "torch": "2.13.0"})[0]
+    )
+    assert "ipywidgets is not installed" in problems(
+        {"ipywidgets": "missing", "jupyterlab_widgets": "3.0.0", "torch": "x"}
+    )
     assert set(versions()) >= {"ipywidgets", "jupyterlab_widgets", "jupyterlab", "torch"}
 
 
@@ -26,8 +29,13 @@ def test_benchmark_flags_rows_that_do_not_add_up_and_a_busy_machine():
     assert "more than the sum of its parts" in row_warning(row | {"end_to_end_ms": 290.0})  # notebook 05's first run
     assert machine_warning(None, 2, 1) is None and machine_warning(1.4, 2, 1) is None
     assert "busy" in machine_warning(2.6, 2, 1)
-    result = {"device": "cpu", "torch": "x", "runs": 3, "warning": machine_warning(2.6, 2, 1),
-              "models": {"agn": row | {"params": 1, "end_to_end_ms": 290.0, "warning": "rerun it"}}}
+    result = {
+        "device": "cpu",
+        "torch": "x",
+        "runs": 3,
+        "warning": machine_warning(2.6, 2, 1),
+        "models": {"agn": row | {"params": 1, "end_to_end_ms": 290.0, "warning": "rerun it"}},
+    }
     text = format_benchmark(result)
     assert "(!)" in text and "agn: rerun it" in text and "warning: the machine was busy" in text
 

@@ -11,8 +11,13 @@ def result(*accuracies):
 
 def test_spread_against_hand_numbers():
     s = spread([70.0, 76.0, 72.0])
-    assert s == {"n": 3, "mean": pytest.approx(72.6667, abs=1e-4), "sd": pytest.approx(3.0551, abs=1e-4),
-                 "min": 70.0, "max": 76.0}
+    assert s == {
+        "n": 3,
+        "mean": pytest.approx(72.6667, abs=1e-4),
+        "sd": pytest.approx(3.0551, abs=1e-4),
+        "min": 70.0,
+        "max": 76.0,
+    }
     assert spread([5.0])["sd"] == 0.0
 
 

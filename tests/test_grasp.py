@@ -5,8 +5,14 @@ import numpy as np
 import pytest
 
 from agn_lite.errors import InputError
-from agn_lite.grasp import (Grasp, GraspRectangle, load_cornell_rectangles, load_jacquard_grasps,
-                            save_cornell_rectangles, wrap_angle)
+from agn_lite.grasp import (
+    Grasp,
+    GraspRectangle,
+    load_cornell_rectangles,
+    load_jacquard_grasps,
+    save_cornell_rectangles,
+    wrap_angle,
+)
 from agn_lite.metrics import angle_difference
 
 EDGE_ANGLES = [0.0, 0.3, -1.2, math.pi / 2 - 1e-9, -math.pi / 2, -math.pi / 2 + 1e-9, math.pi / 2, 3.0]

@@ -30,8 +30,14 @@ class FixedGrasp(torch.nn.Module):
         n, _, h, w = x.shape
         yy, xx = torch.meshgrid(torch.arange(h), torch.arange(w), indexing="ij")
         q = torch.exp(-((yy - (h - 1) / 2) ** 2 + (xx - (w - 1) / 2) ** 2) / 50.0)
-        maps = torch.stack([q, torch.full_like(q, math.cos(2 * self.angle)), torch.full_like(q, math.sin(2 * self.angle)),
-                            torch.full_like(q, self.width / WIDTH_SCALE)])
+        maps = torch.stack(
+            [
+                q,
+                torch.full_like(q, math.cos(2 * self.angle)),
+                torch.full_like(q, math.sin(2 * self.angle)),
+                torch.full_like(q, self.width / WIDTH_SCALE),
+            ]
+        )
         return maps.expand(n, -1, -1, -1)
 
 

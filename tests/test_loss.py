@@ -12,7 +12,7 @@ def test_grasp_loss_is_weighted_mse_summed_over_the_maps():
     output, targets = torch.randn(2, 4, 8, 8), torch.rand(2, 4, 8, 8)
     targets[:, 0] = (targets[:, 0] > 0.7).float()
     weight = 1 + 9 * (targets[:, :1] > 0).float()
-    expected = sum(float((weight * (output[:, c:c + 1] - targets[:, c:c + 1]) ** 2).mean()) for c in range(4))
+    expected = sum(float((weight * (output[:, c : c + 1] - targets[:, c : c + 1]) ** 2).mean()) for c in range(4))
     assert float(grasp_loss(output, targets, positive_weight=10)) == pytest.approx(expected, rel=1e-6)
     assert float(grasp_loss(output, targets)) == pytest.approx(float(((output - targets) ** 2).mean() * 4), rel=1e-6)
 

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from agn_lite.grasp import Grasp, GraspRectangle
-from agn_lite.metrics import (accuracy, angle_difference, iou, is_correct, match_table, point_accuracy,
-                              point_correct)
+from agn_lite.metrics import accuracy, angle_difference, iou, is_correct, match_table, point_accuracy, point_correct
 
 
 def box(x0, y0, x1, y1):

@@ -4,10 +4,9 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from agn_lite.errors import InputError
 from agn_lite.data import INPUT_CHANNELS
-from agn_lite.models import (AGN, FCN, GGCNN, MODEL_NAMES, AttentionGate, Conv1x1,
-                             build_model, count_parameters)
+from agn_lite.errors import InputError
+from agn_lite.models import AGN, FCN, GGCNN, MODEL_NAMES, AttentionGate, Conv1x1, build_model, count_parameters
 
 SIZES = [(224, 224), (96, 128)]  # multiples of the AGN's stride, 16
 
@@ -138,8 +137,7 @@ def test_maps_before_the_last_upsampling():
     with torch.no_grad():
         small = model(x, upsample=False)
         assert small.shape == (1, 4, 96 // model.output_stride, 128 // model.output_stride)
-        torch.testing.assert_close(F.interpolate(small, size=(96, 128), mode="bilinear", align_corners=False),
-                                   model(x))
+        torch.testing.assert_close(F.interpolate(small, size=(96, 128), mode="bilinear", align_corners=False), model(x))
     assert GGCNN.output_stride == 1
 
 

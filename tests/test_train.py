@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
+import agn_lite.train as train_module
 from agn_lite.checkpoint import load_model, read_checkpoint, save_checkpoint
 from agn_lite.errors import InputError
-from agn_lite.models import build_model
-import agn_lite.train as train_module
 from agn_lite.evaluate import evaluate_model
+from agn_lite.models import build_model
 from agn_lite.train import TrainConfig, epoch_indices, train
 
 TINY = dict(epochs=2, batches_per_epoch=2, batch_size=2, test_fraction=0.2, val_fraction=0.2)
@@ -156,10 +156,34 @@ def test_two_process_ddp_ends_with_identical_weights(tiny_dataset, tmp_path):
         s.bind(("127.0.0.1", 0))
         port = str(s.getsockname()[1])
     env = os.environ | {"OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1",
-           "--master_port", port,
-           "-m", "agn_lite", "train", "--data", str(tiny_dataset), "--model", "fcn", "--epochs", "2",
-           "--batches-per-epoch", "2", "--batch-size", "2", "--val-fraction", "0.2", "--out", str(tmp_path / "ddp")]
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node",
+        "2",
+        "--master_addr",
+        "127.0.0.1",
+        "--master_port",
+        port,
+        "-m",
+        "agn_lite",
+        "train",
+        "--data",
+        str(tiny_dataset),
+        "--model",
+        "fcn",
+        "--epochs",
+        "2",
+        "--batches-per-epoch",
+        "2",
+        "--batch-size",
+        "2",
+        "--val-fraction",
+        "0.2",
+        "--out",
+        str(tmp_path / "ddp"),
+    ]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     digests = json.loads((tmp_path / "ddp" / "history.json").read_text())["ddp_weight_digests"]
@@ -192,8 +216,9 @@ def test_init_starts_from_the_given_weights(tiny_dataset, tmp_path):
     a = weights(tmp_path / "a" / "last.pt")
     assert all(torch.equal(model.state_dict()[k], a[k]) for k in a)
     with pytest.raises(InputError, match="holds a fcn model"):
-        train_module.initial_weights(build_model("agn"), tiny_config(tiny_dataset, model="agn",
-                                                                        init=str(tmp_path / "a" / "last.pt")))
+        train_module.initial_weights(
+            build_model("agn"), tiny_config(tiny_dataset, model="agn", init=str(tmp_path / "a" / "last.pt"))
+        )
 
 
 def test_attention_loss_trains_the_gates_and_is_recorded(tiny_dataset, tmp_path):
