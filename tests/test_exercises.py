@@ -27,10 +27,17 @@ def unfinished(*args):
     raise NotImplementedError
 
 
-ALL_CHECKERS = [exercises.check_angle_from_corners, exercises.check_pixel_to_camera,
-                exercises.check_angle_decoding, exercises.check_width_encoding, exercises.check_gate_parameters,
-                exercises.check_attention_gate, exercises.check_alpha_inside_outside, exercises.check_iou,
-                exercises.check_is_correct]
+ALL_CHECKERS = [
+    exercises.check_angle_from_corners,
+    exercises.check_pixel_to_camera,
+    exercises.check_angle_decoding,
+    exercises.check_width_encoding,
+    exercises.check_gate_parameters,
+    exercises.check_attention_gate,
+    exercises.check_alpha_inside_outside,
+    exercises.check_iou,
+    exercises.check_is_correct,
+]
 
 
 @pytest.mark.parametrize("checker", ALL_CHECKERS, ids=lambda c: c.__name__)
@@ -47,10 +54,13 @@ def test_unfinished_answers_give_a_hint_not_an_error(capsys, checker, answer):
 def test_a_crashing_answer_is_reported(capsys):
     ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda corners: corners.nonexistent)
     assert not ok and "raised AttributeError" in out
+    ok, out = verdict(capsys, exercises.check_width_encoding, 0.5)
+    assert not ok and "expected a function, got float" in out
 
 
-@pytest.mark.parametrize("name", ["01_grasp_representation", "02_grasp_maps", "03_fcn_vs_attention",
-                                  "04_attention_maps", "05_evaluation"])
+@pytest.mark.parametrize(
+    "name", ["01_grasp_representation", "02_grasp_maps", "03_fcn_vs_attention", "04_attention_maps", "05_evaluation"]
+)
 def test_the_solutions_are_correct(capsys, name):
     runpy.run_path(str(SOLUTIONS / f"{name}.py"), run_name="__main__")
     out = capsys.readouterr().out
@@ -66,7 +76,9 @@ def test_angle_from_corners_explains_mistakes(capsys):
         return math.degrees(a) if deg else a
 
     assert verdict(capsys, exercises.check_angle_from_corners, angle) == (
-        True, "Correct! the angle of p0 -> p1, counter-clockwise on screen.\n")
+        True,
+        "Correct! the angle of p0 -> p1, counter-clockwise on screen.\n",
+    )
     ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda c: angle(c, sign=1))
     assert not ok and "sign is flipped" in out
     ok, out = verdict(capsys, exercises.check_angle_from_corners, lambda c: angle(c, start=1))
@@ -102,19 +114,40 @@ def test_angle_decoding_and_width(capsys):
     assert not ok and "clip" in out
 
 
+def test_an_answer_that_changes_its_inputs_cannot_spoil_the_cases(capsys):
+    def spoiling(corners):
+        (x0, y0), (x1, y1) = corners[:2]
+        corners[:] = 0  # changes the array it was given
+        return float(wrap_angle(math.atan2(-(y1 - y0), x1 - x0)))
+
+    assert verdict(capsys, exercises.check_angle_from_corners, spoiling)[0]
+    assert verdict(capsys, exercises.check_angle_from_corners, spoiling)[0]  # the cases are the same next time
+
+
 def test_gate_parameters(capsys):
     assert verdict(capsys, exercises.check_gate_parameters, 465)[0]
     assert count_parameters(AGN().gate2) == 465  # the checker's answer is the real network's
-    for wrong, words in ((473, "bias"), (337, "gate1"), (456, "forgot the biases"), (3, "not it")):
+    for wrong, words in (
+        (473, "bias"),
+        (337, "gate1"),
+        (456, "forgot the biases"),
+        (457, "W_g's biases"),
+        (464, "b_psi"),
+        (802, "both gates"),
+        (3, "3 is not it"),
+        (465.5, "whole number"),
+        ("many", "expected a whole number"),
+    ):
         ok, out = verdict(capsys, exercises.check_gate_parameters, wrong)
         assert not ok and words in out
 
 
 def test_attention_gate(capsys):
-    good = lambda f, g, gate: torch.sigmoid(gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))  # noqa: E731
+    good = lambda f, g, gate: torch.sigmoid(gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))
     assert verdict(capsys, exercises.check_attention_gate, good)[0]
-    ok, out = verdict(capsys, exercises.check_attention_gate,
-                      lambda f, g, gate: gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))
+    ok, out = verdict(
+        capsys, exercises.check_attention_gate, lambda f, g, gate: gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f)))
+    )
     assert not ok and "sigmoid" in out
     ok, out = verdict(capsys, exercises.check_attention_gate, lambda f, g, gate: gate(f, g)[0])
     assert not ok and "f * alpha" in out
@@ -149,15 +182,15 @@ def test_is_correct_checker_agrees_with_the_metric(capsys):
     for _, (pred, truths, jaccard, tol), expected in exercises._metric_cases():
         assert is_correct(pred, truths, jaccard, tol) == expected
     assert verdict(capsys, exercises.check_is_correct, lambda p, t, j, a: is_correct(p, t, j, a))[0]
-    ok, out = verdict(capsys, exercises.check_is_correct,
-                      lambda p, t, j, a: is_correct(p, t, j - 1e-9, a) or False)
+    ok, out = verdict(capsys, exercises.check_is_correct, lambda p, t, j, a: is_correct(p, t, j - 1e-9, a) or False)
     assert not ok and "exactly 0.25" in out
     # testing the two conditions on different ground truths is the classic mistake
     from agn_lite.metrics import angle_difference, iou
 
     def separate(pred, truths, jaccard, tol):
-        return (any(iou(pred, g) > jaccard for g in truths)
-                and any(math.degrees(angle_difference(pred.angle, g.angle)) <= tol for g in truths))
+        return any(iou(pred, g) > jaccard for g in truths) and any(
+            math.degrees(angle_difference(pred.angle, g.angle)) <= tol for g in truths
+        )
 
     ok, out = verdict(capsys, exercises.check_is_correct, separate)
     assert not ok and "no single ground truth" in out
