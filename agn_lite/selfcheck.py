@@ -49,12 +49,15 @@ class Verdict:
 class Case:
     """One try of the answer: called with ``args`` (a value answer is taken as it is), it should give ``expected``.
 
-    ``name`` describes the case in messages (``{name}``).
+    ``name`` describes the case in messages (``{name}``); ``refused`` and ``raised``
+    replace the exercise's messages for an unusable result and for an error on this case.
     """
 
     args: tuple
     expected: object
     name: str = ""
+    refused: str | None = None
+    raised: str | None = None
 
 
 def read_numbers(got, expected):
@@ -144,7 +147,7 @@ def _judge(exercise: Exercise, case: Case, got) -> str | None:
         "expected": expected,
     }
     if value is None:
-        return exercise.refused.format(**fields)
+        return (case.refused or exercise.refused).format(**fields)
     if exercise.right(value, expected, args):
         return None
     fields |= exercise.fields(value, expected, args)
@@ -164,10 +167,18 @@ def check(answer, exercise: Exercise) -> Verdict:
         except _Unfinished:
             return _unfinished(exercise.hint)
         except Exception as e:  # noqa: BLE001 -- the student's code failed: say how, do not crash the notebook
-            return _report(False, RAISED.format(error_type=type(e).__name__, error=e, hint=exercise.hint))
+            message = case.raised or RAISED
+            return _report(False, message.format(error_type=type(e).__name__, error=e, hint=exercise.hint))
         if problem:
             return _report(False, problem)
     return _report(True, exercise.success)
+
+
+def first_wrong(value, expected, tolerance, /, **arrays) -> dict:
+    """``arrays`` (numbers or arrays shaped like ``value``), each at the first element where ``value`` is off
+    ``expected`` by ``tolerance`` or more: single numbers for a message about one pixel of a map."""
+    k = int(np.argmax(np.abs(np.ravel(value) - np.ravel(expected)) >= tolerance))
+    return {name: float(np.ravel(x)[k]) for name, x in arrays.items()}
 
 
 def read_pair(got, expected=None):

@@ -114,6 +114,29 @@ def test_angle_decoding_and_width(capsys):
     assert not ok and "clip" in out
 
 
+def test_notebook_02_checkers_also_try_whole_maps(capsys):
+    """Issue 12: single numbers alone let math.atan2 and min(w / 150, 1) pass, though the maps are arrays."""
+    ok, out = verdict(capsys, exercises.check_angle_decoding, lambda c, s: 0.5 * math.atan2(s, c))
+    assert not ok and "raised TypeError on numpy arrays" in out and "use np.arctan2" in out
+    ok, out = verdict(capsys, exercises.check_width_encoding, lambda w: min(w / 150, 1))
+    assert not ok and "raised ValueError on numpy arrays" in out and "use np.clip" in out
+    assert verdict(capsys, exercises.check_width_encoding, lambda w: np.clip(np.asarray(w) / 150, 0, 1).tolist())[0]
+
+    def scalar_only(w):  # right on numbers, one number for a whole map
+        return float(np.clip(w / 150, 0, 1)) if np.ndim(w) == 0 else 0.5
+
+    ok, out = verdict(capsys, exercises.check_width_encoding, scalar_only)
+    assert not ok and "arrays of shape (2, 3)" in out and "got float" in out
+
+    def doubled_on_maps(c, s):  # a mistake only on maps is explained at its first wrong pixel
+        return 0.5 * np.arctan2(s, c) if np.ndim(c) == 0 else np.arctan2(s, c)
+
+    ok, out = verdict(capsys, exercises.check_angle_decoding, doubled_on_maps)
+    assert not ok and "for theta = 45 deg you got 90 deg: that is 2 theta" in out
+    ok, out = verdict(capsys, exercises.check_width_encoding, lambda w: np.asarray(w) / 150)
+    assert not ok and "a 240 px opening gives 1.60: clip" in out
+
+
 def test_an_answer_that_changes_its_inputs_cannot_spoil_the_cases(capsys):
     def spoiling(corners):
         (x0, y0), (x1, y1) = corners[:2]
