@@ -177,3 +177,19 @@ def pretrained_path(model: str = "agn", input: str = "rgb") -> Path:
         raise InputError(f"no shipped checkpoint for model={model!r}, input={input!r} "
                          f"(shipped: {shipped}); train one with 'python -m agn_lite train'")
     return path
+
+
+def load_history(checkpoint) -> dict:
+    """The training history recorded beside a checkpoint (notebook 03).
+
+    A shipped ``weights/agn_rgb.pt`` has ``weights/agn_rgb_history.json``; a run folder's
+    ``best.pt`` has ``history.json`` (what :func:`agn_lite.train.train` writes).
+    """
+    checkpoint = Path(checkpoint)
+    for path in (checkpoint.with_name(f"{checkpoint.stem}_history.json"), checkpoint.with_name("history.json")):
+        if path.is_file():
+            return json.loads(path.read_text())
+    raise InputError(
+        f"no training history beside '{checkpoint}' (expected {checkpoint.stem}_history.json "
+        f"or history.json in the same folder)"
+    )

@@ -1,25 +1,68 @@
-"""Figures for the lessons and the report: rectangles, grasp maps, curves, attention.
+"""Every figure of the lessons and of the report, one function per figure (notebooks 01-05, ``reproduce``).
 
-Pure drawing: each function takes arrays/grasps and an optional matplotlib ``Axes``
-and returns what it drew, so notebooks and ``agn_lite.interactive`` share them.
+Pure drawing on matplotlib: each function takes images, grasps, maps or histories (and,
+for the attention figures, the AGN whose gates it shows) and either draws on the
+``Axes`` it is given, returning them, or makes a new figure and returns it. The
+notebooks call them directly, the views of :mod:`agn_lite.interactive` redraw them
+live, and ``reproduce`` saves them for its report.
+
+==============================  ========  ================================================
+figure                          notebook  what
+==============================  ========  ================================================
+:func:`plot_rectangles`         01        rectangles on an axis, jaw plates thicker
+:func:`draw_grasp`              01        one grasp: corners p0..p3, opening arrow, centre
+:func:`draw_grasp_pair`         01        the whole image and a close-up of one grasp
+:func:`draw_grasps`             --        rectangles drawn into the pixels (``predict --out``)
+:func:`show_maps`               02        quality, angle and width maps
+:func:`draw_maps_view`          02        a crop with its rectangles beside their maps
+:func:`to_display`              02        a network input back to a displayable image
+:func:`plot_history`            03        training loss, validation accuracy and IoU (Fig. 7)
+:func:`plot_comparison`         03        quality map and best grasp per model (Fig. 3 vs 8)
+:func:`overlay_attention`       04        alpha over the image
+:func:`draw_attention_grid`     04        alpha2 and alpha1 of one or more AGNs, per image
+:func:`plot_alpha_histograms`   04        alpha inside the labels vs elsewhere
+:func:`draw_attention_view`     04        the attention explorer's figure
+:func:`plot_jaccard_sweep`      05        accuracy against the Jaccard threshold (Table I)
+:func:`draw_metric_view`        05        the metric explorer's figure
+==============================  ========  ================================================
 """
 
 from __future__ import annotations
+
+import math
 
 import cv2
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .attention import GATES, alpha_mask, attention_maps
 from .grasp import Grasp, GraspRectangle
+from .maps import decode, detect_grasps
+from .paper import JACCARD_COLUMNS
 
-GOOD, BAD, PRED = (40, 200, 60), (230, 50, 40), (255, 200, 0)
+GT_COLOUR, PRED_COLOUR = "lime", "orange"  # labels and predictions, in every figure
+PASS_COLOUR, FAIL_COLOUR = "#2a9d3f", "#d62728"
+PRED_RGB = (255, 200, 0)  # predictions drawn into an image's pixels
 
 
 def _rect(item) -> GraspRectangle:
     return item.to_rectangle() if isinstance(item, Grasp) else item
 
 
-def draw_grasps(rgb: np.ndarray, items, color=PRED, thickness: int = 2) -> np.ndarray:
+def _off(*axes) -> None:
+    for ax in axes:
+        ax.axis("off")
+
+
+def _colorbar(shown, ax) -> None:
+    """A slim colorbar beside ``ax`` for the image ``shown`` on it."""
+    ax.figure.colorbar(shown, ax=ax, fraction=0.046, pad=0.03)
+
+
+# --- notebook 01: grasps and rectangles -----------------------------------------------------
+
+
+def draw_grasps(rgb: np.ndarray, items, color=PRED_RGB, thickness: int = 2) -> np.ndarray:
     """A copy of ``rgb`` with grasps/rectangles drawn: thin opening edges, thick jaw plates.
 
     The jaws are the edges p1->p2 and p3->p0 (see :mod:`agn_lite.grasp`); drawing them
@@ -34,7 +77,7 @@ def draw_grasps(rgb: np.ndarray, items, color=PRED, thickness: int = 2) -> np.nd
     return canvas
 
 
-def plot_rectangles(ax, items, color="lime", label: str | None = None, linewidth: float = 1.5):
+def plot_rectangles(ax, items, color=GT_COLOUR, label: str | None = None, linewidth: float = 1.5):
     """Draw grasps/rectangles on a matplotlib axis; jaw plates drawn thicker (notebook 01)."""
     for i, item in enumerate(items):
         c = _rect(item).corners
@@ -42,6 +85,59 @@ def plot_rectangles(ax, items, color="lime", label: str | None = None, linewidth
         ax.plot(closed[:, 0], closed[:, 1], color=color, linewidth=linewidth, label=label if i == 0 else None)
         for a, b in ((1, 2), (3, 0)):
             ax.plot(c[[a, b], 0], c[[a, b], 1], color=color, linewidth=linewidth * 2.5)
+
+
+def draw_grasp(image: np.ndarray, grasp, ax=None, zoom: float | None = None):
+    """The image with one grasp: rectangle, corners p0..p3, the opening arrow p0 -> p1 and the centre.
+
+    ``zoom`` (pixels) crops the view to a square of that side around the grasp. Notebook 01.
+    """
+    rect = _rect(grasp)
+    g = rect.to_grasp()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.4, 4.8))
+    ax.imshow(image)
+    plot_rectangles(ax, [rect])
+    c = rect.corners
+    ax.annotate("", xy=c[1], xytext=c[0], arrowprops={"arrowstyle": "->", "color": "yellow", "lw": 2})
+    for i, (x, y) in enumerate(c):
+        box = {"facecolor": "black", "alpha": 0.55, "pad": 1, "linewidth": 0}
+        ax.text(x, y, f" p{i}", color="white", fontsize=10, fontweight="bold", bbox=box)
+    ax.plot(g.x, g.y, "o", color="yellow", markersize=5)
+    if zoom:
+        ax.set_xlim(g.x - zoom / 2, g.x + zoom / 2)
+        ax.set_ylim(g.y + zoom / 2, g.y - zoom / 2)
+    ax.set_title(
+        f"centre ({g.x:.0f}, {g.y:.0f}) px, angle {math.degrees(g.angle):.0f} deg, "
+        f"width {g.width:.0f} px, jaw {g.length:.0f} px",
+        fontsize=9,
+    )
+    ax.axis("off")
+    return ax
+
+
+def draw_grasp_pair(image: np.ndarray, grasp, zoom: float | None = None):
+    """Two panels: the whole image with the grasp, and a close-up labelling corners p0..p3 (notebook 01).
+
+    The close-up is a square of side ``zoom`` px (default: three times the grasp's
+    larger side, at least 90 px) around the grasp. Returns the figure.
+    """
+    rect = _rect(grasp)
+    g = rect.to_grasp()
+    zoom = zoom or max(3 * max(g.width, g.length), 90)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.9), gridspec_kw={"width_ratios": [4, 3]})
+    axes[0].imshow(image)
+    plot_rectangles(axes[0], [rect])
+    x0, y0 = g.x - zoom / 2, g.y - zoom / 2
+    axes[0].plot([x0, x0 + zoom, x0 + zoom, x0, x0], [y0, y0, y0 + zoom, y0 + zoom, y0], ":", color="yellow")
+    axes[0].set_title(f"the whole image ({image.shape[1]}x{image.shape[0]} px); dotted: the close-up", fontsize=9)
+    axes[0].axis("off")
+    draw_grasp(image, rect, axes[1], zoom=zoom)
+    fig.tight_layout()
+    return fig
+
+
+# --- notebook 02: grasp maps --------------------------------------------------------------
 
 
 def show_maps(q, angle, width, rgb=None, axes=None, title: str = ""):
@@ -58,35 +154,103 @@ def show_maps(q, angle, width, rgb=None, axes=None, title: str = ""):
         ax.set_title(f"{title} {name}".strip(), fontsize=9)
         ax.axis("off")
         if cmap:
-            plt.colorbar(shown, ax=ax, fraction=0.046, pad=0.03)
+            _colorbar(shown, ax)
     return axes
 
 
+def draw_maps_view(crop: np.ndarray, rectangles, maps, shrink: float):
+    """The crop with its rectangles (and their shrunk centre parts, dashed) next to the three maps.
+
+    ``maps`` is ``(quality, angle, width)`` as :func:`agn_lite.maps.draw_maps` returns
+    them. The maps explorer's figure (notebook 02). Returns the figure.
+    """
+    fig, axes = plt.subplots(1, 4, figsize=(10, 2.9))
+    axes[0].imshow(crop)
+    plot_rectangles(axes[0], rectangles, linewidth=1)
+    for r in rectangles:
+        c = r.scaled_width(shrink).corners
+        axes[0].plot(*np.vstack([c, c[:1]]).T, "--", color="white", linewidth=0.8)
+    axes[0].set_title(f"crop, labels (dashed: x{shrink:.2f})", fontsize=9)
+    axes[0].axis("off")
+    show_maps(*maps, axes=axes[1:])
+    fig.tight_layout()
+    return fig
+
+
 def to_display(x: np.ndarray) -> np.ndarray:
-    """A preprocessed input tensor (C x H x W, mean-subtracted) back to a displayable H x W x 3 image."""
+    """A preprocessed input tensor (C x H x W, mean-subtracted) back to a displayable H x W x 3 image (notebook 02)."""
     x = np.asarray(x)
     image = x[:3].transpose(1, 2, 0) if x.shape[0] >= 3 else np.repeat(x[:1].transpose(1, 2, 0), 3, axis=2)
     return np.clip((image - image.min()) / max(float(np.ptp(image)), 1e-6), 0, 1)
 
 
+# --- notebook 03: training and the two networks' maps -------------------------------------
+
+
 def plot_history(histories: dict, axes=None):
-    """Training loss and validation IoU-accuracy per epoch for several runs (the paper's Fig. 7)."""
+    """Training loss, validation accuracy and validation mean IoU of several runs (the paper's Fig. 7).
+
+    ``histories`` maps a run's name to its history dict (``train``'s return value or
+    :func:`agn_lite.checkpoint.load_history`). The x axis counts training batches
+    (epochs x batches per epoch), so runs with epochs of different lengths line up.
+    Notebook 03 and ``reproduce``'s curves.png.
+    """
+    fig = None
     if axes is None:
-        _, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+        fig, axes = plt.subplots(1, 3, figsize=(10, 3.3))
     for name, history in histories.items():
-        epochs = [e["epoch"] for e in history["epochs"]]
-        axes[0].plot(epochs, [e["train_loss"] for e in history["epochs"]], label=name)
-        axes[1].plot(epochs, [100 * e["val_accuracy"] for e in history["epochs"]], label=name)
-    axes[0].set(xlabel="epoch", ylabel="training loss", yscale="log", title="training loss")
-    axes[1].set(xlabel="epoch", ylabel="accuracy (%)", ylim=(0, 101), title="validation accuracy (IoU > 0.25)")
+        per_epoch = history["config"]["batches_per_epoch"]
+        x = [e["epoch"] * per_epoch for e in history["epochs"]]
+        style = {"marker": "o", "markersize": 3, "label": name}  # a one-epoch run is a single point
+        axes[0].plot(x, [e["train_loss"] for e in history["epochs"]], **style)
+        axes[1].plot(x, [100 * e["val_accuracy"] for e in history["epochs"]], **style)
+        axes[2].plot(x, [e["val_iou"] for e in history["epochs"]], **style)
+    axes[0].set(ylabel="training loss", yscale="log", title="training loss")
+    axes[1].set(ylabel="accuracy (%)", ylim=(0, 101), title="validation accuracy (IoU > 0.25)")
+    axes[2].set(ylabel="mean IoU", ylim=(0, 1), title="validation IoU")
+    sizes = {h["config"].get("batch_size") for h in histories.values()}
+    crops = f" (of {sizes.pop()} crops)" if len(sizes) == 1 and None not in sizes else ""
     for ax in axes:
+        ax.set_xlabel(f"training batches{crops}")
         ax.grid(alpha=0.3)
-        ax.legend()
+        ax.title.set_fontsize(9)
+        ax.legend(fontsize=7)
+    if fig is not None:
+        fig.tight_layout()
     return axes
 
 
-def overlay_attention(ax, image: np.ndarray, alpha: np.ndarray, opacity: float = 0.5, title: str = "",
-                      stretch: bool = False):
+def plot_comparison(images, truths, outputs: dict, axes=None):
+    """For each image: the image with ground truth (green) and, per model, its quality map and best grasp.
+
+    ``outputs[name][i]`` is model ``name``'s raw 4 x H x W output on image ``i``; the
+    best grasp is decoded with :func:`agn_lite.maps.decode` and ``detect_grasps``.
+    The paper's Fig. 3 (FCN) vs Fig. 8 (AGN). Notebook 03 and ``reproduce``'s grasp_maps.png.
+    """
+    names = list(outputs)
+    if axes is None:
+        size = (3 * (1 + len(names)), 3 * len(images))
+        _, axes = plt.subplots(len(images), 1 + len(names), figsize=size, squeeze=False)
+    for row, (image, truth) in enumerate(zip(images, truths)):
+        axes[row][0].imshow(image)
+        plot_rectangles(axes[row][0], truth)
+        axes[row][0].set_title("image + ground truth", fontsize=9)
+        for col, name in enumerate(names, start=1):
+            q, angle, width = decode(*outputs[name][row])
+            ax = axes[row][col]
+            ax.imshow(q, cmap="viridis", vmin=0, vmax=1)
+            plot_rectangles(ax, detect_grasps(q, angle, width), color=PRED_COLOUR)
+            ax.set_title(f"{name}: quality + best grasp", fontsize=9)
+        _off(*axes[row])
+    return axes
+
+
+# --- notebook 04: attention ----------------------------------------------------------------
+
+
+def overlay_attention(
+    ax, image: np.ndarray, alpha: np.ndarray, opacity: float = 0.5, title: str = "", stretch: bool = False
+):
     """Attention coefficients (resized to the image) over the image; returns the mapping for a colorbar.
 
     ``stretch=False``: colours span alpha's whole range, 0 (suppressed) to 1 (passed).
@@ -105,29 +269,148 @@ def overlay_attention(ax, image: np.ndarray, alpha: np.ndarray, opacity: float =
     return shown
 
 
-def plot_comparison(images, truths, outputs: dict, axes=None):
-    """For each image: the image with ground truth (green) and, per model, its quality map and best grasp.
+def _image_with_labels(ax, image, truths, title: str) -> None:
+    ax.imshow(image)
+    plot_rectangles(ax, truths, linewidth=0.8)
+    ax.set_title(title, fontsize=9)
+    ax.axis("off")
 
-    ``outputs[name][i]`` is model ``name``'s raw 4 x H x W output on image ``i``; the
-    best grasp is decoded with :func:`agn_lite.maps.decode` and ``detect_grasps``.
-    The paper's Fig. 3 (FCN) vs Fig. 8 (AGN).
+
+def draw_attention_grid(models, data, count: int = 3, opacity: float = 0.6, stretch: bool = True):
+    """For ``count`` images: the image with its labels, then alpha2 and alpha1 of each model over it.
+
+    ``models`` is one AGN (notebook 04) or ``{label: AGN}``, side by side (``reproduce``'s
+    attention.png: the AGN and the AGN trained with the attention loss). ``data`` holds
+    ``images``, ``inputs``, ``truths`` and ``ids``, as :func:`agn_lite.lesson_data.collect`
+    returns them. With ``stretch`` each map's colours span its own range, else 0..1 (see
+    :func:`overlay_attention`). Returns the figure.
     """
-    from .maps import decode, detect_grasps
+    models = models if isinstance(models, dict) else {"": models}
+    count = min(count, len(data.images))
+    cols = 1 + 2 * len(models)
+    fig, axes = plt.subplots(count, cols, figsize=(8.5 / 3 * cols, 2.5 * count), squeeze=False)
+    for row in range(count):
+        image = data.images[row]
+        _image_with_labels(axes[row][0], image, data.truths[row], f"image {row} (id {data.ids[row]}) + labels")
+        for k, (label, model) in enumerate(models.items()):
+            _, alphas = attention_maps(model, data.inputs[row])
+            for j, gate in enumerate((2, 1)):
+                ax = axes[row][1 + 2 * k + j]
+                title = f"{label} alpha{gate}: {GATES[gate]}".strip()
+                _colorbar(overlay_attention(ax, image, alphas[gate], opacity, title, stretch), ax)
+    fig.tight_layout()
+    return fig
 
-    names = list(outputs)
+
+def plot_alpha_histograms(model, data, axes=None):
+    """For each gate, the distribution of alpha inside the labelled rectangles and elsewhere, over ``data``'s images.
+
+    ``data`` as for :func:`draw_attention_grid`. Notebook 04. Returns the axes.
+    """
+    values = {gate: {"inside": [], "elsewhere": []} for gate in (2, 1)}
+    for x, image, truths in zip(data.inputs, data.images, data.truths):
+        _, alphas = attention_maps(model, x)
+        for gate, alpha in alphas.items():
+            mask = alpha_mask(alpha, truths, image.shape)
+            values[gate]["inside"].append(alpha[mask])
+            values[gate]["elsewhere"].append(alpha[~mask])
     if axes is None:
-        _, axes = plt.subplots(len(images), 1 + len(names), figsize=(3 * (1 + len(names)), 3 * len(images)),
-                               squeeze=False)
-    for row, (image, truth) in enumerate(zip(images, truths)):
-        axes[row][0].imshow(image)
-        plot_rectangles(axes[row][0], truth, color="lime")
-        axes[row][0].set_title("image + ground truth", fontsize=9)
-        for col, name in enumerate(names, start=1):
-            q, angle, width = decode(*outputs[name][row])
-            ax = axes[row][col]
-            ax.imshow(q, cmap="viridis", vmin=0, vmax=1)
-            plot_rectangles(ax, detect_grasps(q, angle, width), color="orange")
-            ax.set_title(f"{name}: quality + best grasp", fontsize=9)
-        for ax in axes[row]:
-            ax.axis("off")
+        _, axes = plt.subplots(1, 2, figsize=(10, 3))
+    for ax, gate in zip(axes, (2, 1)):
+        everything = np.concatenate(values[gate]["inside"] + values[gate]["elsewhere"])
+        bins = np.linspace(everything.min(), everything.max() + 1e-6, 41)  # the values' own range: they can be close
+        for where, colour in (("elsewhere", "grey"), ("inside", GT_COLOUR)):
+            label = f"{where} the labels"
+            ax.hist(np.concatenate(values[gate][where]), bins=bins, density=True, alpha=0.6, color=colour, label=label)
+        ax.set(xlabel="alpha", ylabel="density", title=f"alpha{gate}, {GATES[gate]}: {len(data.images)} images")
+        ax.title.set_fontsize(9)
+        ax.legend(fontsize=8)
     return axes
+
+
+def draw_attention_view(
+    image, truths, alpha, quality, change, grasp=None, index=0, gate=1, off=(), opacity=0.6, stretch=True
+):
+    """The attention explorer's figure (notebook 04): the image, alpha of ``gate`` over it, the quality map
+    with the best ``grasp``, and ``change``, the quality map minus the one with all gates on.
+
+    ``off`` names the gates switched off. Returns the figure; its first four axes are the panels.
+    """
+    fig, axes = plt.subplots(1, 4, figsize=(10, 2.8))
+    _image_with_labels(axes[0], image, truths, f"image {index} + labels")
+    title = f"alpha{gate}{' (off)' if gate in off else ''} over the image"
+    _colorbar(overlay_attention(axes[1], image, alpha, opacity, title, stretch), axes[1])
+    q = axes[2].imshow(quality, cmap="viridis", vmin=0, vmax=1)
+    if grasp is not None:
+        plot_rectangles(axes[2], [grasp], color=PRED_COLOUR)
+    switched = f" (gate {', '.join(map(str, off))} off)" if off else ""
+    axes[2].set_title(f"quality + best grasp{switched}", fontsize=9)
+    _colorbar(q, axes[2])
+    d = axes[3].imshow(change, cmap="coolwarm", vmin=-0.5, vmax=0.5)
+    axes[3].set_title("quality change vs all gates on", fontsize=9)
+    _colorbar(d, axes[3])
+    _off(*axes[2:])
+    fig.tight_layout()
+    return fig
+
+
+# --- notebook 05: the rectangle metric -------------------------------------------------------
+
+
+def plot_jaccard_sweep(results: dict, paper: dict | None = None, ax=None):
+    """Accuracy (%) against the Jaccard threshold: measured runs solid, the paper's dashed (Table I, notebook 05).
+
+    ``results`` maps a name to ``{threshold: accuracy}`` (keys 0.25 or "0.25");
+    ``paper`` maps a name to its Table I row (:data:`agn_lite.paper.TABLE_I`).
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.6))
+    colours = {}
+    for name, accuracy in results.items():
+        points = sorted((float(j), 100 * float(a)) for j, a in accuracy.items())
+        colours[name.split()[0]] = ax.plot(*zip(*points), "o-", label=name)[0].get_color()
+    for name, row in (paper or {}).items():
+        pts = [(j, v) for j, v in zip(JACCARD_COLUMNS, row) if v is not None]
+        same = [c for key, c in colours.items() if key in name]  # the paper's AGN in our AGN's colour
+        label = name if "paper" in name else f"{name} (paper)"
+        ax.plot(*zip(*pts), "x--", alpha=0.7, color=same[0] if same else None, label=label)
+    ax.set(xlabel="Jaccard threshold", ylabel="accuracy (%)", ylim=(0, 101), title="accuracy vs Jaccard threshold")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def draw_metric_view(name: str, images, truths, grasps, results, jaccard: float, show: int = 8):
+    """The metric explorer's figure (notebook 05): each image's best IoU as a bar, then ``show`` images.
+
+    ``results`` holds per image ``(passed, best IoU, reason)`` (:func:`agn_lite.lesson_data.explain`)
+    for model ``name``'s ``grasps``; bars are green where the image passes, red where it
+    fails. Returns the figure; its first axes are the bars.
+    """
+    show = min(show, len(images))
+    cols, rows = 4, math.ceil(show / 4)
+    fig = plt.figure(figsize=(10, 2.6 + 2.4 * rows))
+    grid = fig.add_gridspec(1 + rows, cols, height_ratios=[1.1] + [1] * rows)
+    ax = fig.add_subplot(grid[0, :])
+    bests = [r[1] for r in results]
+    ax.bar(range(len(bests)), bests, color=[PASS_COLOUR if r[0] else FAIL_COLOUR for r in results])
+    zero = [k for k, b in enumerate(bests) if b <= 0]  # no bar to see: mark them
+    ax.plot(zero, [0.02] * len(zero), "x", color=FAIL_COLOUR, markersize=5)
+    ax.axhline(jaccard, color="black", linestyle="--", linewidth=1, label=f"Jaccard threshold {jaccard:.2f}")
+    ax.set_xticks(range(len(bests)))
+    ax.tick_params(labelsize=7)
+    accuracy = 100 * float(np.mean([r[0] for r in results]))
+    title = f"{name}: accuracy {accuracy:.1f}% (green passes, red fails)"
+    ax.set(xlabel="test image", ylabel="best IoU (angle ok)", ylim=(0, 1), title=title)
+    ax.legend(fontsize=8, loc="upper right")
+    for k in range(show):
+        a = fig.add_subplot(grid[1 + k // cols, k % cols])
+        a.imshow(images[k])
+        plot_rectangles(a, truths[k], linewidth=0.8)
+        plot_rectangles(a, grasps[k][:1], color=PRED_COLOUR, linewidth=1.2)
+        passed, _, reason = results[k]
+        verdict, colour = ("PASS", PASS_COLOUR) if passed else ("FAIL", FAIL_COLOUR)
+        a.set_title(f"image {k}: {verdict}\n{reason}", fontsize=8, color=colour)
+        a.axis("off")
+    fig.tight_layout()
+    return fig

@@ -7,16 +7,19 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import torch  # noqa: E402
+import ipywidgets as widgets
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+import torch
 
-from agn_lite import interactive  # noqa: E402
-from agn_lite.cornell import find_cornell_samples  # noqa: E402
-from agn_lite.data import GraspDataset  # noqa: E402
-from agn_lite.grasp import Grasp  # noqa: E402
-from agn_lite.models import AGN, FCN  # noqa: E402
+from agn_lite import interactive, lesson_data
+from agn_lite.cornell import find_cornell_samples
+from agn_lite.data import GraspDataset
+from agn_lite.grasp import Grasp
+from agn_lite.models import AGN, FCN
+
+from .samples import write_sample
 
 
 @pytest.fixture(autouse=True)
@@ -28,6 +31,21 @@ def no_leaked_figures():
 
 def percentage(text):
     return float(text.split("accuracy ")[1].split("%")[0])
+
+
+def test_views_redraw_through_interactive_output(monkeypatch):
+    """The View base hands its controls to ipywidgets.interactive_output: one call per view, with every control."""
+    calls = []
+    real = widgets.interactive_output
+
+    def spy(f, controls):
+        calls.append(sorted(controls))
+        return real(f, controls)
+
+    monkeypatch.setattr(widgets, "interactive_output", spy)
+    view = interactive.grasp_explorer(np.zeros((100, 120, 3), np.uint8), Grasp(50, 40, 0.0, 30, 10))
+    assert calls == [["angle", "length", "width", "x", "y"]]
+    assert isinstance(view.output, widgets.Output) and view.output in view.widget.children
 
 
 # --- notebook 01 --------------------------------------------------------------------------
@@ -49,6 +67,15 @@ def test_grasp_explorer_moves_and_wraps():
     assert view.rectangle.width == pytest.approx(100)
     assert np.linalg.norm(view.rectangle.corners[1] - view.rectangle.corners[0]) == pytest.approx(100)
     assert all(c.continuous_update is False for c in (view.x, view.y, view.angle, view.width, view.length))
+    descriptions = [c.description for c in (view.x, view.y, view.angle, view.width, view.length)]
+    assert descriptions == ["centre u (px)", "centre v (px)", "angle (deg)", "width w (px)", "jaw length (px)"]
+
+
+def test_grasp_vector_and_format_table():
+    text = interactive.grasp_vector(Grasp(10, 20, math.radians(-45), 30, 12))
+    assert text == "g~ = (u, v, theta~, w~, q~) = (10.0 px, 20.0 px, -45.0 deg, 30.0 px, -)"
+    table = interactive.format_table(["model", "acc"], [["AGN", 87.54], ["GG-CNN", None], ["x", 0.02]], "cap<")
+    assert "87.5" in table.data and "&ndash;" in table.data and "0.02" in table.data and "cap&lt;" in table.data
 
 
 # --- notebook 02 --------------------------------------------------------------------------
@@ -73,6 +100,7 @@ def test_maps_explorer_shrink_rotation_zoom():
     assert sorted(r.width for r in view.rectangles) == pytest.approx([60, 90])
     assert "zoomed x1.5" in view.stats_text.value
     assert view.crop.shape == (224, 224, 3)
+    assert [a.get_title() for a in view.figure.axes[1:4]] == ["quality", "angle (deg)", "width (px)"]
 
 
 # --- notebook 04 --------------------------------------------------------------------------
@@ -80,8 +108,6 @@ def test_maps_explorer_shrink_rotation_zoom():
 
 @pytest.fixture(scope="module")
 def painted(tmp_path_factory):
-    from .samples import write_sample
-
     folder = tmp_path_factory.mktemp("painted")
     rng = np.random.default_rng(1)
     for i in range(6):
@@ -93,21 +119,22 @@ def painted(tmp_path_factory):
 def test_attention_explorer_gates_and_controls(painted):
     torch.manual_seed(0)
     model = AGN()
-    data = interactive.collect({"AGN": model}, painted, indices=[0, 1, 2])
-    assert len(data.images) == 3 and data.images[0].shape == (224, 224, 3)
+    data = lesson_data.collect({"AGN": model}, painted, indices=[0, 1, 2])
     view = interactive.attention_explorer(model, data)
     assert set(view.alphas) == {1, 2}
     assert view.alphas[1].shape == (56, 56) and view.alphas[2].shape == (28, 28)  # H/4 and H/8
     assert not np.allclose(view.alphas[1], 1.0)
     assert view.alpha is view.alphas[1]
+    assert "alpha1 (56x56): mean" in view.info.value
     reference = view.maps[0].copy()
 
     view.gate1_off.value = True
     assert np.all(view.alphas[1] == 1.0)  # switched off: alpha := 1
     assert not np.allclose(view.alphas[2], 1.0)
-    assert "switched off" in view.info.value
+    assert "switched off" in view.info.value and "the quality map changed by up to" in view.info.value
     assert np.allclose(view.reference_maps[0], reference)
     assert model.gate1.enabled and model.gate2.enabled  # the view leaves the model as it found it
+    assert "(off)" in view.figure.axes[1].get_title()
 
     view.gate.value = 2
     assert view.alpha is view.alphas[2]
@@ -121,12 +148,23 @@ def test_attention_explorer_gates_and_controls(painted):
     assert not np.allclose(view.alphas[2], before)
     figure = view.figure
     view.opacity.value = 0.2
-    assert view.figure is not figure
-    assert view.opacity.continuous_update is False
+    assert view.figure is not figure and view.figure.axes[1].images[1].get_alpha() == pytest.approx(0.2)
+    assert view.opacity.continuous_update is False and view.opacity.description == "overlay opacity"
+    assert view.gate1_off.description.startswith("switch gate 1 off")
+
+
+def test_attention_explorer_stretch(painted):
+    torch.manual_seed(0)
+    model = AGN()
+    view = interactive.attention_explorer(model, lesson_data.collect({"AGN": model}, painted, indices=[0, 1]))
+    stretched = view.figure.axes[1].images[1].get_clim()
+    assert stretched == pytest.approx((view.alpha.min(), view.alpha.max()), abs=1e-3)
+    view.stretch.value = False
+    assert view.figure.axes[1].images[1].get_clim() == (0.0, 1.0) != stretched
 
 
 def test_attention_explorer_refuses_a_model_without_gates(painted):
-    data = interactive.collect({"FCN": FCN()}, painted, indices=[0])
+    data = lesson_data.collect({"FCN": FCN()}, painted, indices=[0])
     with pytest.raises(ValueError, match="no attention gates"):
         interactive.attention_explorer(FCN(), data)
 
@@ -144,13 +182,15 @@ def metric_data():
         preds.append([Grasp(100 + 7 * k, 100, turn, 60, 30, quality=0.9)])
         preds_b.append([Grasp(100 + 4 * k, 100, 0.0, 60, 30, quality=0.9)])
     images = [np.full((224, 224, 3), 220, np.uint8)] * 8
-    return SimpleNamespace(images=images, truths=truths, grasps={"AGN": preds, "FCN": preds_b},
-                           ids=[str(k) for k in range(8)])
+    return SimpleNamespace(
+        images=images, truths=truths, grasps={"AGN": preds, "FCN": preds_b}, ids=[str(k) for k in range(8)]
+    )
 
 
 def test_metric_explorer_jaccard_threshold():
     view = interactive.metric_explorer(metric_data())
     assert view.jaccard.description == "Jaccard threshold"
+    assert view.angle.description == "angle tolerance (deg)"
     assert view.jaccard.continuous_update is False and view.angle.continuous_update is False
     text = view.accuracy_text.value
     assert "accuracy" in text and "%" in text
@@ -172,7 +212,7 @@ def test_metric_explorer_angle_tolerance_and_reasons():
     view.jaccard.value = 0.25
     at_30 = view.accuracy["AGN"]
     # image 2 overlaps well (IoU ~0.62) but is turned 40 deg: it fails at 30 deg for the angle ...
-    passed, best, reason = view.results["AGN"][2]
+    passed, _, reason = view.results["AGN"][2]
     assert not passed and "angle" in reason
     view.angle.value = 45
     assert view.results["AGN"][2][0]  # ... and passes at 45 deg
@@ -184,70 +224,10 @@ def test_metric_explorer_angle_tolerance_and_reasons():
     figure = view.figure
     view.model.value = "FCN"
     assert view.figure is not figure and "FCN" in view.figure.axes[0].get_title()
+    assert "within 20 px" in view.accuracy_text.value  # centres 7k px (AGN) and 4k px (FCN) off
+    assert view.point_accuracy == {"AGN": 3 / 8, "FCN": 6 / 8}
 
 
-def test_explain_no_prediction():
-    gt = [Grasp(10, 10, 0, 20, 10).to_rectangle()]
-    assert interactive.explain([], gt) == (False, 0.0, "no grasp found")
-    assert interactive.explain([Grasp(10, 10, 0, 20, 10)], gt)[0]
-
-
-def test_held_out_dataset_and_helpers(tmp_path):
-    from .samples import write_sample
-
-    for i in range(20):
-        write_sample(tmp_path, f"{100 + i:04d}", [Grasp(320, 240, 0.1 * i, 50, 25)])
-    config = {"seed": 0, "split": "image", "test_fraction": 0.1, "val_fraction": 0.1, "max_images": None}
-    for crop in ("gt_centre", "image_centre"):
-        ds = interactive.held_out_dataset(config, crop=crop, data=tmp_path)
-        assert len(ds) == 2 and ds.crop == crop and ds.augmentation is None
-    crop, rects, matrix = interactive.augmented_crop(np.zeros((480, 640, 3), np.uint8),
-                                                      [Grasp(320, 240, 0.0, 50, 25)], rotation_deg=90)
-    assert crop.shape == (224, 224, 3) and math.degrees(rects[0].angle) == pytest.approx(-90)
-    assert rects[0].center == pytest.approx([111.5, 111.5])
-    table = interactive.format_table(["model", "acc"], [["AGN", 87.54], ["GG-CNN", None]])
-    assert "87.5" in table.data and "&ndash;" in table.data
-    ax = interactive.plot_jaccard_sweep({"AGN": {"0.25": 0.9, "0.30": 0.8}}, {"AGN": (97.8, None, 90.0)})
-    assert len(ax.lines) == 2
-    plt.close(ax.figure)
-
-
-def test_attention_helpers(painted):
-    torch.manual_seed(0)
-    model = AGN()
-    data = interactive.collect({"AGN": model}, painted, indices=[0, 1])
-    with pytest.raises(RuntimeError):
-        with interactive.gates_off(model, 1, 2):
-            assert not model.gate1.enabled and not model.gate2.enabled
-            raise RuntimeError
-    assert model.gate1.enabled and model.gate2.enabled  # restored even after an error
-    _, alphas = interactive.attention_maps(model, data.inputs[0], off=(2,))
-    assert np.all(alphas[2] == 1) and not np.all(alphas[1] == 1)
-    rows = interactive.attention_summary(model, data)
-    assert len(rows) == 2 and len(rows[0]) == 5 and all(0 < v < 1 for v in rows[0][1:])
-    plt.close(interactive.draw_attention_grid(model, data, count=2))
-    plt.close(interactive.plot_alpha_histograms(model, data)[0].figure)
-    view = interactive.attention_explorer(model, data)
-    stretched = view.figure.axes[1].images[1].get_clim()
-    view.stretch.value = False
-    assert view.figure.axes[1].images[1].get_clim() == (0.0, 1.0) != stretched
-
-
-def test_training_history_helpers(tmp_path):
-    import json
-
-    history = {"config": {"batches_per_epoch": 10}, "epochs": [
-        {"epoch": e, "train_loss": 1 / e, "val_loss": 1.0, "val_accuracy": 0.1 * e, "val_iou": 0.05 * e}
-        for e in (1, 2, 3)]}
-    (tmp_path / "agn_rgb_history.json").write_text(json.dumps(history))
-    assert interactive.load_history(tmp_path / "agn_rgb.pt") == history
-    (tmp_path / "run").mkdir()
-    (tmp_path / "run" / "history.json").write_text(json.dumps(history))
-    assert interactive.load_history(tmp_path / "run" / "best.pt") == history
-    from agn_lite.errors import InputError
-
-    with pytest.raises(InputError, match="no training history"):
-        interactive.load_history(tmp_path / "nothing" / "best.pt")
-    axes = interactive.plot_training({"AGN": history})
-    assert list(axes[1].lines[0].get_xdata()) == [10, 20, 30]  # batches, not epochs
-    plt.close(axes[0].figure)
+def test_metric_explorer_needs_grasps():
+    with pytest.raises(ValueError, match="collect"):
+        interactive.metric_explorer(SimpleNamespace(images=[], truths=[], grasps={}, ids=[]))

@@ -1,0 +1,150 @@
+"""The data behind the lessons' figures and views: a run's test split, display crops, the models' outputs.
+
+* :func:`held_out_dataset` -- the held-out test split a checkpoint was never trained on
+  (notebooks 03-05);
+* :func:`collect` -- every model of a comparison run once on the same images, with the
+  images, inputs and labels beside their outputs: what the figures of
+  :mod:`agn_lite.plotting` and the views of :mod:`agn_lite.interactive` draw (notebooks 03-05);
+* :func:`crop_image` / :func:`augmented_crop` -- the crop the network sees, as an
+  image to look at (notebooks 02-05);
+* :func:`attention_summary` (notebook 04) and :func:`explain` (notebook 05): the
+  numbers behind a table and behind the metric explorer's verdicts.
+
+The crops go through the dataset's own transforms (:func:`agn_lite.data.crop_transform`,
+:meth:`agn_lite.data.GraspDataset.transform`), so what a lesson shows is what the
+network is fed.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import torch
+
+from .attention import alpha_inside_outside, attention_maps
+from .data import GraspDataset, crop_transform
+from .grasp import Grasp, GraspRectangle
+from .inference import grasps_from_output, predict_maps
+from .metrics import best_iou, match_table
+from .synthetic import ensure_dataset
+from .train import held_out_samples
+
+
+def held_out_dataset(config: dict, crop: str = "gt_centre", data=None) -> GraspDataset:
+    """The held-out test split of the training run described by a checkpoint's ``config``.
+
+    The split is rebuilt from the run's settings (seed, split kind, fractions, image
+    count) on ``data`` -- by default the kit's data folder, which is the synthetic set
+    or ``$AGN_LITE_DATA`` (see :func:`agn_lite.synthetic.ensure_dataset`). Returns a
+    non-augmented :class:`~agn_lite.data.GraspDataset` with the given ``crop`` centring.
+    Notebooks 03-05.
+    """
+    test = held_out_samples(config, data or ensure_dataset(progress=False))
+    return GraspDataset(test, config.get("output_size", 224), config.get("input", "rgb"), crop)
+
+
+def _warp(image: np.ndarray, matrix: np.ndarray, size: int) -> np.ndarray:
+    # The warp of GraspDataset.__getitem__ (bilinear, edges replicated); data.py has no public function for it yet.
+    return cv2.warpAffine(image, matrix, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def crop_image(dataset: GraspDataset, index: int) -> np.ndarray:
+    """The RGB crop (H x W x 3, uint8) that ``dataset[index]`` feeds the network, for display.
+
+    A depth-only dataset shows its depth crop as grey levels. Notebooks 03-05 (via :func:`collect`).
+    """
+    rgb, depth = dataset.images(index)
+    if rgb is None:
+        grey = cv2.normalize(depth, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+        rgb = cv2.cvtColor(grey, cv2.COLOR_GRAY2RGB)
+    return _warp(rgb, dataset.transform(index), dataset.output_size)
+
+
+def augmented_crop(
+    image: np.ndarray, rectangles, rotation_deg: float = 0.0, zoom: float = 1.0, centre=None, size: int = 224
+):
+    """A ``size`` crop of ``image`` rotated and zoomed about ``centre``, with the rectangles moved along.
+
+    ``centre`` defaults to the mean of the rectangles' corners (the standard crop).
+    Image and rectangles go through the same 2 x 3 affine map
+    (:func:`agn_lite.data.crop_transform`), which is why the maps drawn from the moved
+    rectangles still fit the moved image. Returns ``(crop, rectangles_in_crop, matrix)``.
+    Notebook 02.
+    """
+    rectangles = [r.to_rectangle() if isinstance(r, Grasp) else r for r in rectangles]
+    if centre is None:
+        centre = np.concatenate([r.corners for r in rectangles]).mean(axis=0)
+    matrix = crop_transform(centre, size, math.radians(rotation_deg), zoom)
+    return _warp(image, matrix, size), [r.transformed(matrix) for r in rectangles], matrix
+
+
+def collect(models: dict, dataset: GraspDataset, indices=None, top_n: int = 1, batch_size: int = 16) -> SimpleNamespace:
+    """Run each model of ``models`` (``{name: model}``) on images of ``dataset`` once.
+
+    Returns a namespace: ``indices``, ``ids``, ``images`` (RGB crops), ``inputs`` (the
+    network inputs, C x H x W arrays), ``truths`` (ground-truth rectangles per image),
+    ``outputs[name]`` (raw 4 x H x W maps per image) and ``grasps[name]`` (the
+    ``top_n`` best grasps per image). The views and the comparison figures share it.
+    Notebooks 03-05 and ``reproduce``'s figures.
+    """
+    indices = list(range(len(dataset))) if indices is None else [int(i) for i in indices]
+    items = [dataset[i] for i in indices]
+    inputs = torch.stack([x for x, _, _ in items])
+    result = SimpleNamespace(
+        indices=indices,
+        ids=[dataset.samples[i].id for i in indices],
+        images=[crop_image(dataset, i) for i in indices],
+        inputs=[x.numpy() for x in inputs],
+        truths=[[GraspRectangle(c) for c in corners.numpy()] for _, _, corners in items],
+        outputs={},
+        grasps={},
+    )
+    for name, model in models.items():
+        model.eval()
+        batches = [predict_maps(model, inputs[i : i + batch_size]) for i in range(0, len(inputs), batch_size)]
+        outputs = np.concatenate(batches) if batches else []
+        result.outputs[name] = list(outputs)
+        result.grasps[name] = [grasps_from_output(o, n=top_n) for o in outputs]
+    return result
+
+
+def attention_summary(model, data: SimpleNamespace) -> list[list]:
+    """Per image of ``data``: its id, then for gate 2 and gate 1 the mean alpha inside / outside the labels.
+
+    ``data`` comes from :func:`collect`. Notebook 04's table.
+    """
+    rows = []
+    for k, (x, image, truths) in enumerate(zip(data.inputs, data.images, data.truths)):
+        _, alphas = attention_maps(model, x)
+        rows.append(
+            [
+                data.ids[k],
+                *alpha_inside_outside(alphas[2], truths, image.shape),
+                *alpha_inside_outside(alphas[1], truths, image.shape),
+            ]
+        )
+    return rows
+
+
+def explain(grasps, truths, jaccard: float = 0.25, angle_tol_deg: float = 30.0) -> tuple[bool, float, str]:
+    """Why an image passes or fails the rectangle metric: ``(passed, best_iou, reason)``.
+
+    ``best_iou`` is :func:`agn_lite.metrics.best_iou`, the number the metric compares
+    with the threshold. When the image fails only for the angle (some label overlaps
+    enough, but none within the tolerance), the reason says how far off that label's
+    angle is (from :func:`agn_lite.metrics.match_table`). Notebook 05.
+    """
+    if not grasps:
+        return False, 0.0, "no grasp found"
+    best = best_iou(grasps, truths, angle_tol_deg)
+    if best > jaccard:
+        return True, best, f"IoU {best:.2f} > {jaccard:.2f}"
+    # the label that overlaps most, whatever its angle
+    ious, angles = max((match_table(g, truths) for g in grasps), key=lambda table: table[0].max(initial=0.0))
+    if ious.max(initial=0.0) > jaccard:
+        k = int(ious.argmax())
+        return False, best, f"angle {angles[k]:.0f} deg off (IoU {ious[k]:.2f})"
+    return False, best, f"best IoU {best:.2f} <= {jaccard:.2f}"

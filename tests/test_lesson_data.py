@@ -1,0 +1,113 @@
+"""The data behind the lessons: a checkpoint's test split, display crops, collected outputs, explained verdicts."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from agn_lite import checkpoint, lesson_data
+from agn_lite.data import preprocess
+from agn_lite.errors import InputError
+from agn_lite.grasp import Grasp
+from agn_lite.inference import predict_maps
+from agn_lite.metrics import best_iou, is_correct
+from agn_lite.models import AGN, FCN
+
+from .samples import write_sample
+
+CONFIG = {"seed": 0, "split": "image", "test_fraction": 0.1, "val_fraction": 0.1, "max_images": None}
+
+
+@pytest.fixture
+def folder(tmp_path):
+    for i in range(20):
+        write_sample(tmp_path, f"{100 + i:04d}", [Grasp(300 + 2 * i, 240, 0.1 * i, 50, 25)])
+    return tmp_path
+
+
+def test_held_out_dataset(folder):
+    for crop in ("gt_centre", "image_centre"):
+        ds = lesson_data.held_out_dataset(CONFIG, crop=crop, data=folder)
+        assert len(ds) == 2 and ds.crop == crop and ds.augmentation is None
+    assert lesson_data.held_out_dataset(CONFIG | {"input": "depth"}, data=folder).input == "depth"
+
+
+def test_crop_image_is_what_the_network_is_fed(folder):
+    ds = lesson_data.held_out_dataset(CONFIG, data=folder)
+    for index in range(len(ds)):
+        image = lesson_data.crop_image(ds, index)
+        assert image.shape == (224, 224, 3) and image.dtype == np.uint8
+        assert np.allclose(preprocess(image), ds[index][0].numpy())  # the same crop, through the same transform
+    depth = lesson_data.crop_image(lesson_data.held_out_dataset(CONFIG | {"input": "depth"}, data=folder), 0)
+    assert depth.shape == (224, 224, 3) and np.all(depth[..., 0] == depth[..., 2])  # grey levels
+
+
+def test_augmented_crop_moves_image_and_rectangles_together():
+    image = np.zeros((480, 640, 3), np.uint8)
+    crop, rects, matrix = lesson_data.augmented_crop(image, [Grasp(320, 240, 0.0, 50, 25)], rotation_deg=90)
+    assert crop.shape == (224, 224, 3) and math.degrees(rects[0].angle) == pytest.approx(-90)
+    assert rects[0].center == pytest.approx([111.5, 111.5]) and matrix.shape == (2, 3)
+    image[230:251, 300:341] = 255  # a bright bar under the grasp: it must land under the moved rectangle
+    crop, rects, _ = lesson_data.augmented_crop(image, [Grasp(320, 240, 0.0, 50, 25)], 30, zoom=1.5)
+    x, y = np.round(rects[0].center).astype(int)
+    assert crop[y, x].tolist() == [255, 255, 255] and crop[5, 5].tolist() == [0, 0, 0]
+    assert rects[0].width == pytest.approx(75) and math.degrees(rects[0].angle) == pytest.approx(30)
+
+
+def test_collect_runs_each_model_once_on_the_same_images(folder):
+    ds = lesson_data.held_out_dataset(CONFIG, data=folder)
+    torch.manual_seed(0)
+    models = {"AGN": AGN(), "FCN": FCN()}
+    data = lesson_data.collect(models, ds, indices=[1, 0], top_n=2, batch_size=1)
+    assert data.indices == [1, 0] and data.ids == [ds.samples[1].id, ds.samples[0].id]
+    assert len(data.images) == len(data.inputs) == len(data.truths) == 2
+    assert np.allclose(data.inputs[0], ds[1][0].numpy())
+    assert data.truths[1][0].corners == pytest.approx(ds[0][2].numpy()[0])
+    expected = predict_maps(models["FCN"], torch.stack([ds[1][0], ds[0][0]]))
+    assert np.allclose(np.stack(data.outputs["FCN"]), expected, atol=1e-5)
+    assert set(data.grasps) == {"AGN", "FCN"} and all(len(g) <= 2 for g in data.grasps["AGN"])
+
+
+def test_attention_summary(folder):
+    torch.manual_seed(0)
+    model = AGN()
+    data = lesson_data.collect({"AGN": model}, lesson_data.held_out_dataset(CONFIG, data=folder))
+    rows = lesson_data.attention_summary(model, data)
+    assert [r[0] for r in rows] == data.ids
+    assert len(rows[0]) == 5 and all(0 < v < 1 for v in rows[0][1:])
+
+
+def test_explain_agrees_with_the_metric():
+    gt = [Grasp(100, 100, 0.0, 60, 30).to_rectangle(), Grasp(300, 100, 1.0, 60, 30).to_rectangle()]
+    assert lesson_data.explain([], gt) == (False, 0.0, "no grasp found")
+    rng = np.random.default_rng(0)
+    reasons = set()
+    for _ in range(60):
+        grasps = [Grasp(rng.uniform(60, 340), 100, rng.uniform(-1.5, 1.5), 60, 30) for _ in range(rng.integers(1, 3))]
+        for jaccard, tol in ((0.25, 30.0), (0.5, 10.0)):
+            passed, best, reason = lesson_data.explain(grasps, gt, jaccard, tol)
+            assert passed == is_correct(grasps, gt, jaccard, tol) and best == best_iou(grasps, gt, tol)
+            reasons.add(reason.split()[0])
+    assert reasons == {"IoU", "angle", "best"}  # passes, fails for the angle only, fails for the overlap
+
+
+def test_explain_says_how_far_the_angle_is_off():
+    gt = [Grasp(100, 100, 0.0, 60, 30).to_rectangle()]
+    passed, best, reason = lesson_data.explain([Grasp(100, 100, math.radians(40), 60, 30)], gt)
+    assert not passed and best == 0.0 and reason.startswith("angle 40 deg off (IoU 0.")
+    assert lesson_data.explain([Grasp(400, 100, 0.0, 60, 30)], gt) == (False, 0.0, "best IoU 0.00 <= 0.25")
+    assert lesson_data.explain([Grasp(100, 100, 0.0, 60, 30)], gt) == (True, 1.0, "IoU 1.00 > 0.25")
+
+
+def test_load_history_beside_a_checkpoint(tmp_path):
+    history = {"config": {"batches_per_epoch": 10}, "epochs": [{"epoch": 1, "train_loss": 1.0}]}
+    (tmp_path / "agn_rgb_history.json").write_text(json.dumps(history))
+    assert checkpoint.load_history(tmp_path / "agn_rgb.pt") == history
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "history.json").write_text(json.dumps(history))
+    assert checkpoint.load_history(tmp_path / "run" / "best.pt") == history
+    with pytest.raises(InputError, match="no training history"):
+        checkpoint.load_history(tmp_path / "nothing" / "best.pt")
+    assert checkpoint.load_history(checkpoint.pretrained_path("agn"))["epochs"]  # the shipped weights have one

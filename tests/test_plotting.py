@@ -1,0 +1,271 @@
+"""Every figure of agn_lite.plotting, drawn on the Agg backend: what it drew, not just that it ran."""
+
+import math
+from types import SimpleNamespace
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+import torch
+from matplotlib.colors import to_rgba
+
+from agn_lite import plotting
+from agn_lite.grasp import Grasp
+from agn_lite.maps import draw_maps, encode
+from agn_lite.models import AGN
+from agn_lite.paper import TABLE_I
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+def lines_of(ax, colour):
+    return [line for line in ax.lines if line.get_color() == colour]
+
+
+def image_data():
+    """Three 224 x 224 images, one label each, with their network inputs."""
+    rng = np.random.default_rng(0)
+    images = [rng.integers(0, 255, (224, 224, 3), dtype=np.uint8) for _ in range(3)]
+    truths = [[Grasp(100 + 10 * k, 110, 0.3 * k, 50, 25).to_rectangle()] for k in range(3)]
+    inputs = [np.ascontiguousarray(im.transpose(2, 0, 1), np.float32) / 255 - 0.5 for im in images]
+    return SimpleNamespace(images=images, truths=truths, inputs=inputs, ids=["0100", "0101", "0102"])
+
+
+@pytest.fixture(scope="module")
+def agn():
+    torch.manual_seed(0)
+    return AGN().eval()
+
+
+# --- notebook 01 --------------------------------------------------------------------------
+
+
+def test_draw_grasps_paints_the_rectangle_into_a_copy():
+    rgb = np.zeros((100, 120, 3), np.uint8)
+    out = plotting.draw_grasps(rgb, [Grasp(60, 50, 0.0, 40, 20)])
+    assert rgb.max() == 0 and out.shape == rgb.shape  # the input is left alone
+    painted = np.argwhere((out == plotting.PRED_RGB).all(axis=2))
+    assert len(painted) > 100
+    assert painted[:, 1].min() == pytest.approx(40, abs=2) and painted[:, 1].max() == pytest.approx(80, abs=2)
+    assert painted[:, 0].min() == pytest.approx(40, abs=2) and painted[:, 0].max() == pytest.approx(60, abs=2)
+    jaw, opening = out[50, 38:43], out[38:43, 60]  # across the jaw p1 -> p2 (thick) and an opening edge (thin)
+    assert (jaw == plotting.PRED_RGB).all(axis=1).sum() == 5
+    assert opening[2] / np.linalg.norm(opening[2]) == pytest.approx(
+        np.divide(plotting.PRED_RGB, np.linalg.norm(plotting.PRED_RGB)), abs=0.01
+    )
+
+
+def test_plot_rectangles_draws_outline_and_two_jaws_each():
+    _, ax = plt.subplots()
+    rects = [Grasp(50, 50, 0.0, 40, 20), Grasp(80, 60, 1.0, 30, 10).to_rectangle()]
+    plotting.plot_rectangles(ax, rects, color="red", label="labels", linewidth=2)
+    assert len(ax.lines) == 6  # per rectangle: the closed outline and the two jaw plates
+    outline, jaw = ax.lines[0], ax.lines[1]
+    assert len(outline.get_xdata()) == 5 and outline.get_linewidth() == 2 and jaw.get_linewidth() == 5
+    assert [line.get_label() for line in ax.lines].count("labels") == 1
+    assert all(line.get_color() == "red" for line in ax.lines)
+
+
+def test_draw_grasp_labels_corners_and_zooms():
+    ax = plotting.draw_grasp(np.zeros((200, 300, 3), np.uint8), Grasp(150, 100, math.radians(30), 60, 20), zoom=80)
+    arrow, *labels = ax.texts  # the opening arrow p0 -> p1 (an annotation), then the corner labels
+    assert arrow.arrow_patch is not None and arrow.xy == pytest.approx(
+        Grasp(150, 100, math.radians(30), 60, 20).to_rectangle().corners[1]
+    )
+    assert [t.get_text() for t in labels] == [" p0", " p1", " p2", " p3"]
+    assert ax.get_xlim() == pytest.approx((110, 190)) and ax.get_ylim() == pytest.approx((140, 60))
+    assert "angle 30 deg" in ax.get_title() and "width 60 px" in ax.get_title()
+    assert len(ax.images) == 1 and len(lines_of(ax, plotting.GT_COLOUR)) == 3
+
+
+def test_draw_grasp_pair_shows_the_close_up_square():
+    fig = plotting.draw_grasp_pair(np.zeros((480, 640, 3), np.uint8), Grasp(300, 200, 0.0, 40, 20))
+    whole, close = fig.axes
+    dotted = [line for line in whole.lines if line.get_linestyle() == ":"]
+    assert len(dotted) == 1 and np.ptp(dotted[0].get_xdata()) == pytest.approx(120)  # 3 x the larger side
+    assert "640x480" in whole.get_title() and np.diff(close.get_xlim())[0] == pytest.approx(120)
+
+
+# --- notebook 02 --------------------------------------------------------------------------
+
+
+def test_show_maps_panels_and_colour_ranges():
+    rect = Grasp(50, 50, 0.4, 40, 20).to_rectangle()
+    q, angle, width = draw_maps([rect], (100, 100))
+    axes = plotting.show_maps(q, angle, width, rgb=np.zeros((100, 100, 3), np.uint8), title="gt")
+    assert [ax.get_title() for ax in axes] == ["gt image", "gt quality", "gt angle (deg)", "gt width (px)"]
+    assert [ax.images[0].get_clim() for ax in axes[1:]] == [(0, 1), (-90, 90), (0, 150)]
+    assert np.nanmax(axes[2].images[0].get_array()) == pytest.approx(math.degrees(0.4), abs=1e-3)
+    assert len(axes[0].figure.axes) == 4 + 3  # a colorbar for each map, none for the image
+
+
+def test_draw_maps_view_dashes_the_shrunk_centres():
+    rects = [Grasp(100, 110, 0.0, 60, 30).to_rectangle(), Grasp(140, 90, 0.5, 40, 20).to_rectangle()]
+    maps = draw_maps(rects, (224, 224), shrink=0.5)
+    fig = plotting.draw_maps_view(np.zeros((224, 224, 3), np.uint8), rects, maps, 0.5)
+    crop_ax = fig.axes[0]
+    dashed = [line for line in crop_ax.lines if line.get_linestyle() == "--"]
+    assert len(dashed) == 2 and np.ptp(dashed[0].get_xdata()) == pytest.approx(30)  # half of the 60 px opening
+    assert "x0.50" in crop_ax.get_title() and fig.axes[1].get_title() == "quality"
+
+
+def test_to_display_stretches_to_0_1():
+    x = np.random.default_rng(0).normal(size=(4, 8, 6)).astype(np.float32)
+    image = plotting.to_display(x)
+    assert image.shape == (8, 6, 3) and image.min() == 0 and image.max() == 1
+    grey = plotting.to_display(x[3:])
+    assert grey.shape == (8, 6, 3) and np.all(grey[..., 0] == grey[..., 2])
+
+
+# --- notebook 03 --------------------------------------------------------------------------
+
+
+def history(per_epoch, epochs=3, batch_size=8):
+    return {
+        "config": {"batches_per_epoch": per_epoch, "batch_size": batch_size},
+        "epochs": [
+            {"epoch": e, "train_loss": 1 / e, "val_accuracy": 0.1 * e, "val_iou": 0.05 * e}
+            for e in range(1, epochs + 1)
+        ],
+    }
+
+
+def test_plot_history_counts_training_batches():
+    axes = plotting.plot_history({"AGN": history(10), "GG-CNN": history(4, epochs=2)})
+    assert len(axes) == 3 and [len(ax.lines) for ax in axes] == [2, 2, 2]
+    assert list(axes[1].lines[0].get_xdata()) == [10, 20, 30] and list(axes[1].lines[1].get_xdata()) == [4, 8]
+    assert list(axes[1].lines[0].get_ydata()) == pytest.approx([10, 20, 30])  # accuracy in %
+    assert list(axes[2].lines[0].get_ydata()) == pytest.approx([0.05, 0.10, 0.15])
+    assert axes[0].get_yscale() == "log" and axes[0].get_xlabel() == "training batches (of 8 crops)"
+    assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["AGN", "GG-CNN"]
+    mixed = plotting.plot_history({"a": history(10), "b": history(10, batch_size=4)})
+    assert mixed[0].get_xlabel() == "training batches"
+
+
+def test_plot_comparison_one_row_per_image_one_column_per_model():
+    data = image_data()
+    truth_maps = [encode(*draw_maps(t, (224, 224))) for t in data.truths]  # a "model" that outputs the labels
+    axes = plotting.plot_comparison(data.images, data.truths, {"A": truth_maps, "B": truth_maps})
+    assert axes.shape == (3, 3)
+    assert [ax.get_title() for ax in axes[0]] == [
+        "image + ground truth",
+        "A: quality + best grasp",
+        "B: quality + best grasp",
+    ]
+    assert len(lines_of(axes[0][0], plotting.GT_COLOUR)) == 3
+    assert len(lines_of(axes[1][1], plotting.PRED_COLOUR)) == 3  # the best grasp, found in the quality map
+
+
+# --- notebook 04 --------------------------------------------------------------------------
+
+
+def test_overlay_attention_colour_range():
+    _, ax = plt.subplots()
+    alpha = np.linspace(0.4, 0.6, 16, dtype=np.float32).reshape(4, 4)
+    image = np.zeros((32, 32, 3), np.uint8)
+    assert plotting.overlay_attention(ax, image, alpha, 0.3, "a").get_clim() == (0.0, 1.0)
+    shown = plotting.overlay_attention(ax, image, alpha, 0.3, "a", stretch=True)
+    assert shown.get_clim() == pytest.approx((0.4, 0.6)) and shown.get_array().shape == (32, 32)
+    assert shown.get_alpha() == 0.3 and ax.get_title() == "a"
+    flat = plotting.overlay_attention(ax, image, np.full((4, 4), 0.5), stretch=True).get_clim()
+    assert flat[1] - flat[0] == pytest.approx(1e-3)  # a constant map still gets a colour range
+
+
+def test_draw_attention_grid_one_model_and_two(agn):
+    data = image_data()
+    fig = plotting.draw_attention_grid(agn, data, count=2)
+    panels = fig.axes[:6]
+    assert len(fig.axes) == 6 + 4  # 2 rows x 3 panels, a colorbar per alpha map
+    assert [ax.get_title() for ax in panels] == [
+        "image 0 (id 0100) + labels",
+        "alpha2: gate 2 (coarse, H/8)",
+        "alpha1: gate 1 (fine, H/4)",
+        "image 1 (id 0101) + labels",
+        "alpha2: gate 2 (coarse, H/8)",
+        "alpha1: gate 1 (fine, H/4)",
+    ]
+    assert panels[1].images[1].get_clim() != (0.0, 1.0)  # stretched by default
+    fig = plotting.draw_attention_grid({"AGN": agn, "AGN+att": agn}, data, count=5, opacity=0.5, stretch=False)
+    panels = [ax for ax in fig.axes if ax.get_title()]
+    assert len(panels) == 3 * 5 and panels[3].get_title() == "AGN+att alpha2: gate 2 (coarse, H/8)"
+    assert all(
+        ax.images[1].get_clim() == (0.0, 1.0) and ax.images[1].get_alpha() == 0.5
+        for ax in panels
+        if "alpha" in ax.get_title()
+    )
+
+
+def test_plot_alpha_histograms(agn):
+    axes = plotting.plot_alpha_histograms(agn, image_data())
+    assert [ax.get_title() for ax in axes] == [
+        "alpha2, gate 2 (coarse, H/8): 3 images",
+        "alpha1, gate 1 (fine, H/4): 3 images",
+    ]
+    for ax in axes:
+        assert len(ax.patches) == 2 * 40  # 40 bins, inside and elsewhere
+        assert {p.get_facecolor()[:3] for p in ax.patches} == {to_rgba("grey")[:3], to_rgba("lime")[:3]}
+
+
+def test_draw_attention_view_titles_and_ranges():
+    alpha = np.full((28, 28), 0.5)
+    quality = np.zeros((224, 224))
+    fig = plotting.draw_attention_view(
+        np.zeros((224, 224, 3), np.uint8),
+        [],
+        alpha,
+        quality,
+        quality - 0.1,
+        Grasp(100, 100, 0, 40, 20),
+        index=3,
+        gate=2,
+        off=(2,),
+        opacity=0.4,
+    )
+    panels = fig.axes[:4]
+    assert len(fig.axes) == 4 + 3
+    assert [ax.get_title() for ax in panels] == [
+        "image 3 + labels",
+        "alpha2 (off) over the image",
+        "quality + best grasp (gate 2 off)",
+        "quality change vs all gates on",
+    ]
+    assert panels[3].images[0].get_clim() == (-0.5, 0.5) and len(lines_of(panels[2], plotting.PRED_COLOUR)) == 3
+
+
+# --- notebook 05 --------------------------------------------------------------------------
+
+
+def test_plot_jaccard_sweep_measured_solid_paper_dashed():
+    ax = plotting.plot_jaccard_sweep(
+        {"AGN here": {"0.30": 0.8, "0.25": 0.9}}, {k: v for k, v in TABLE_I.items() if "AGN" in k or "GG-CNN" in k}
+    )
+    measured, *paper = ax.lines
+    assert list(measured.get_xdata()) == [0.25, 0.30] and list(measured.get_ydata()) == pytest.approx([90, 80])
+    assert measured.get_linestyle() == "-" and all(line.get_linestyle() == "--" for line in paper)
+    same = [line for line in paper if "AGN" in line.get_label()]
+    assert same and all(line.get_color() == measured.get_color() for line in same)  # the paper's AGN in our colour
+    assert len(ax.lines) == 1 + len([k for k in TABLE_I if "AGN" in k or "GG-CNN" in k])
+
+
+def test_draw_metric_view_bars_and_verdicts():
+    truths = [[Grasp(100, 100, 0, 60, 30).to_rectangle()] for _ in range(6)]
+    grasps = [[Grasp(100 + 10 * k, 100, 0, 60, 30)] for k in range(6)]
+    results = [(k < 4, 1 - 0.2 * k if k < 5 else 0.0, f"reason {k}") for k in range(6)]
+    fig = plotting.draw_metric_view(
+        "AGN", [np.zeros((224, 224, 3), np.uint8)] * 6, truths, grasps, results, 0.3, show=5
+    )
+    bars = fig.axes[0]
+    assert len(bars.patches) == 6 and [p.get_height() for p in bars.patches] == pytest.approx([r[1] for r in results])
+    passed = [p.get_facecolor() == to_rgba(plotting.PASS_COLOUR) for p in bars.patches]
+    assert passed == [True] * 4 + [False] * 2
+    assert "accuracy 66.7%" in bars.get_title() and bars.lines[-1].get_ydata()[0] == 0.3  # the threshold line
+    assert len(fig.axes) == 1 + 5 and fig.axes[5].get_title() == "image 4: FAIL\nreason 4"
+    assert list(bars.lines[0].get_xdata()) == [5]  # the zero bar is marked
