@@ -36,7 +36,6 @@ import matplotlib
 matplotlib.use("Agg")  # the report is written to files, with or without a display
 
 import matplotlib.pyplot as plt  # noqa: E402
-import torch  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
 from . import paper  # noqa: E402
@@ -46,9 +45,8 @@ from .checkpoint import load_model, read_checkpoint, write_json  # noqa: E402
 from .data import CROPS, GraspDataset  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .evaluate import compare_runs, evaluate_model, summarise_runs  # noqa: E402
-from .grasp import GraspRectangle  # noqa: E402
-from .inference import predict_maps  # noqa: E402
-from .plotting import overlay_attention, plot_comparison, plot_history, to_display  # noqa: E402
+from .lesson_data import collect  # noqa: E402
+from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa: E402
 from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
 from .threads import use_threads  # noqa: E402
 from .train import TrainConfig, make_splits, resolve_device, train  # noqa: E402
@@ -238,23 +236,14 @@ def _figures(out_dir: Path, histories: dict, jobs: dict) -> None:
     plt.close("all")
     config = next(iter(jobs.values()))
     dataset = GraspDataset(make_splits(config)[2][:3], config.output_size, config.input)
-    items = [dataset[i] for i in range(len(dataset))]
-    inputs = torch.stack([x for x, _, _ in items])
-    images = [to_display(x.numpy()) for x in inputs]
-    truths = [[GraspRectangle(c) for c in corners.numpy()] for _, _, corners in items]
     seed = min(c.seed for c in jobs.values())
     models = {name: load_model(out_dir / f"{name}_seed{seed}" / "best.pt")[0] for name in ("fcn", "agn", "agn+att")}
-    plot_comparison(images, truths, {LABELS[n]: predict_maps(models[n], inputs) for n in ("fcn", "agn")})
+    data = collect({LABELS[n]: models[n] for n in ("fcn", "agn")}, dataset)
+    plot_comparison(data.images, data.truths, data.outputs)
     plt.gcf().savefig(out_dir / "grasp_maps.png", dpi=90, bbox_inches="tight")
     plt.close("all")
-    fig, axes = plt.subplots(len(images), 4, figsize=(12, 3 * len(images)), squeeze=False)
-    for col, name in enumerate(("agn", "agn+att")):
-        with torch.inference_mode():
-            _, (alpha2, alpha1) = models[name](inputs, return_attention=True)
-        for row, image in enumerate(images):
-            for k, (gate, alpha) in enumerate(((1, alpha1), (2, alpha2))):
-                overlay_attention(axes[row][2 * col + k], image, alpha[row, 0].numpy(), stretch=False,
-                                  title=f"{LABELS[name].split(' (')[0]}: gate {gate} α (0..1)")
+    gated = {LABELS[n].split(" (")[0]: models[n] for n in ("agn", "agn+att")}
+    fig = draw_attention_grid(gated, data, count=len(dataset), opacity=0.5, stretch=False)  # α on one 0..1 scale
     fig.savefig(out_dir / "attention.png", dpi=90, bbox_inches="tight")
     plt.close("all")
 
