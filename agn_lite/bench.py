@@ -40,7 +40,7 @@ import torch
 
 from .checkpoint import WEIGHTS_DIR, load_model
 from .cornell import find_cornell_samples
-from .data import GraspDataset, crop_transform, image_centre, preprocess
+from .data import GraspDataset, crop_transform, image_centre, preprocess, warp_crop
 from .device import device_name, resolve_device
 from .inference import fold_batchnorm, grasps_from_output, predict_maps
 from .models import MODEL_NAMES, build_model, count_parameters
@@ -93,7 +93,7 @@ def machine_warning(load: float | None, cores: int, threads: int) -> str | None:
 def _bench_crop():
     """The image-centred 224 x 224 crop of synthetic scene 0 (rendered in memory)."""
     rgb = render_scene(0).rgb
-    return cv2.warpAffine(rgb, crop_transform(image_centre(rgb.shape), 224), (224, 224))
+    return warp_crop(rgb, crop_transform(image_centre(rgb.shape), 224), 224)
 
 
 def _time_model(model, rgb, device: str, runs: int, warmup: int, sync) -> dict:

@@ -28,7 +28,7 @@ from .errors import InputError
 from .evaluate import evaluate_model, summarise_runs
 from .inference import GraspDetector
 from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
-from .plotting import draw_grasps
+from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from .train import CHOICES, TrainConfig, held_out_samples, train
@@ -140,8 +140,7 @@ def _predict(args):
     rgb, depth = load_images(args.image if detector.input != "depth" else None, args.depth)
     grasps = detector(rgb, depth, n=args.n)
     if args.out:
-        canvas = rgb if rgb is not None else cv2.cvtColor(cv2.normalize(depth, None, 0, 255, cv2.NORM_MINMAX)
-                                                          .astype("uint8"), cv2.COLOR_GRAY2RGB)
+        canvas = rgb if rgb is not None else depth_to_rgb(depth)
         encoded, image = cv2.imencode(Path(args.out).suffix.lower(),
                                       cv2.cvtColor(draw_grasps(canvas, grasps), cv2.COLOR_RGB2BGR))
         if not encoded:

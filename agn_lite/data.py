@@ -131,6 +131,13 @@ def image_centre(shape) -> np.ndarray:
     return np.array([width / 2 - 0.5, height / 2 - 0.5])
 
 
+def warp_crop(image: np.ndarray, matrix: np.ndarray, output_size: int) -> np.ndarray:
+    """``image`` (H x W or H x W x C) through the 2 x 3 image -> crop map ``matrix`` (see
+    :func:`crop_transform`) into an ``output_size`` square: bilinear, edges replicated."""
+    size = (output_size, output_size)
+    return cv2.warpAffine(image, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
 def crop_transform(centre, output_size: int, rotation: float = 0.0, zoom: float = 1.0) -> np.ndarray:
     """The 2x3 affine map from image pixels to crop pixels.
 
@@ -253,10 +260,8 @@ class GraspDataset(torch.utils.data.Dataset):
     def __getitem__(self, index: int):
         rgb, depth = self.images(index)
         matrix = self.transform(index)
-        size = (self.output_size, self.output_size)
-        warp = dict(dsize=size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        rgb = cv2.warpAffine(rgb, matrix, **warp) if rgb is not None else None
-        depth = cv2.warpAffine(depth, matrix, **warp) if depth is not None else None
+        rgb = warp_crop(rgb, matrix, self.output_size) if rgb is not None else None
+        depth = warp_crop(depth, matrix, self.output_size) if depth is not None else None
         rects = [GraspRectangle(c).transformed(matrix) for c in self.rectangles[index]]
         corners = np.stack([r.corners for r in rects]).astype(np.float32)
         return (

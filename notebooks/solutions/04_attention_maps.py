@@ -6,7 +6,7 @@ Run it from the repository root:  python notebooks/solutions/04_attention_maps.p
 import numpy as np
 
 from agn_lite import exercises
-from agn_lite.maps import polygon_mask
+from agn_lite.grasp import polygon_mask
 
 
 # Exercise 1: mean attention inside the ground-truth rectangles and outside them.
