@@ -33,7 +33,9 @@ which loads it, is imported by the two views that use it, when they first draw.
 
 from __future__ import annotations
 
+import base64
 import html
+import io
 import math
 from types import SimpleNamespace
 
@@ -104,8 +106,17 @@ class View:
         """Recompute the state and the text from the controls' ``values``; return the new figure."""
         raise NotImplementedError
 
-    def _ipython_display_(self):
-        display(self.widget)
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        """The live widget, and the current figure as a PNG for front ends that cannot show widgets.
+
+        A front end shows the richest kind it can render: JupyterLab and VS Code the widget,
+        a static viewer (or a JupyterLab whose widget extension is missing) the figure. So
+        each explorer is one figure, under its controls, with no static copy beside it.
+        """
+        bundle = self.widget._repr_mimebundle_(include=include, exclude=exclude)
+        buffer = io.BytesIO()
+        self.figure.savefig(buffer, format="png", dpi=72, bbox_inches="tight")
+        return bundle | {"image/png": base64.b64encode(buffer.getvalue()).decode("ascii")}
 
 
 def _slider(kind, description, value, lo, hi, step, width="440px", **kwargs):

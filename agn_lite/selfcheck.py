@@ -9,18 +9,40 @@ Messages are format strings over the answer's value (``{value}``), the right res
 (``{got}``, its ``{type}``), the expected ``{shape}`` and the names a table's ``fields``
 adds. An unfinished answer (``None``, ``...``, a function that raises
 ``NotImplementedError``) gets the hint; a function that fails gets told how.
+
+Hints stay closed until clicked (:class:`Hint`, an HTML ``<details>``): a first "Run
+All" of a lesson shows that the exercises wait, not their answers.
 """
 
 from __future__ import annotations
 
 import copy
+import html
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from IPython.display import display
 
 CORRECT = "Correct!"
+HINT_BELOW = "(see the hint below)"  # what a message's {hint} reads as: the hint itself follows, closed
+
+
+class Hint:
+    """A hint shown closed: a click opens it (HTML ``<details>``); plain ``Hint: ...`` where there is no HTML."""
+
+    def __init__(self, text: str, label: str = "Hint"):
+        self.text, self.label = text, label
+
+    def _repr_html_(self) -> str:
+        return (
+            f"<details><summary><b>{html.escape(self.label)}</b> (click to open)</summary>"
+            f"<p>{html.escape(self.text)}</p></details>"
+        )
+
+    def __repr__(self) -> str:
+        return f"{self.label}: {self.text}"
 
 
 class Verdict:
@@ -107,19 +129,20 @@ class _Unfinished(Exception):
     pass
 
 
-def _report(ok: bool, message: str) -> Verdict:
+def _report(ok: bool, message: str, hint: str = "") -> Verdict:
+    """Print the verdict; a message that refers to the hint is followed by it, closed."""
     text = f"{CORRECT} {message}" if ok else f"Not quite: {message}"
     print(text)
+    if HINT_BELOW in text:
+        display(Hint(hint))
+        text = text.replace(HINT_BELOW, f"Hint: {hint}")
     return Verdict(ok, text)
 
 
 def _unfinished(hint: str) -> Verdict:
-    text = (
-        "Not done yet: replace `raise NotImplementedError` (or None) with your answer and run the cell again.\n"
-        f"Hint: {hint}"
-    )
-    print(text)
-    return Verdict(False, text)
+    print("Not done yet: replace `raise NotImplementedError` (or None) with your answer and run the cell again.")
+    display(Hint(hint))
+    return Verdict(False, f"Not done yet. Hint: {hint}")
 
 
 def _is_unfinished(answer) -> bool:
@@ -138,7 +161,7 @@ def _judge(exercise: Exercise, case: Case, got) -> str | None:
     """What is wrong with ``got`` on ``case``, or None when it is right."""
     value, expected, args = exercise.read(got, case.expected), case.expected, case.args
     fields = {
-        "hint": exercise.hint,
+        "hint": HINT_BELOW,
         "got": got,
         "type": type(got).__name__,
         "name": case.name,
@@ -160,7 +183,7 @@ def check(answer, exercise: Exercise) -> Verdict:
     if _is_unfinished(answer):
         return _unfinished(exercise.hint)
     if exercise.function and not callable(answer):
-        return _report(False, f"expected a function, got {type(answer).__name__}. {exercise.hint}")
+        return _report(False, f"expected a function, got {type(answer).__name__}. {HINT_BELOW}", exercise.hint)
     for case in exercise.cases:
         try:
             problem = _judge(exercise, case, _call(answer, case.args) if exercise.function else answer)
@@ -168,9 +191,9 @@ def check(answer, exercise: Exercise) -> Verdict:
             return _unfinished(exercise.hint)
         except Exception as e:  # noqa: BLE001 -- the student's code failed: say how, do not crash the notebook
             message = case.raised or RAISED
-            return _report(False, message.format(error_type=type(e).__name__, error=e, hint=exercise.hint))
+            return _report(False, message.format(error_type=type(e).__name__, error=e, hint=HINT_BELOW), exercise.hint)
         if problem:
-            return _report(False, problem)
+            return _report(False, problem, exercise.hint)
     return _report(True, exercise.success)
 
 

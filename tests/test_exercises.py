@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from agn_lite import exercises
+from agn_lite import exercises, selfcheck
 from agn_lite.grasp import polygon_mask, wrap_angle
 from agn_lite.metrics import is_correct
 from agn_lite.models import AGN, count_parameters
@@ -48,6 +48,14 @@ def test_unfinished_answers_give_a_hint_not_an_error(capsys, checker, answer):
     assert not ok and isinstance(ok, exercises.Verdict)
     assert "Not done yet" in out and "Hint:" in out
     assert "Correct!" not in out
+
+
+def test_hints_stay_closed_until_clicked(capsys):
+    hint = selfcheck.Hint("use np.arctan2 & halve")
+    assert hint._repr_html_().startswith("<details><summary>") and "np.arctan2 &amp; halve" in hint._repr_html_()
+    assert "<details" not in hint._repr_html_().split("</summary>")[0].split("<summary>")[1]  # the label only
+    ok, out = verdict(capsys, exercises.check_angle_decoding, lambda s, c: 0.0)  # wrong: the hint is referred to
+    assert not ok and "(see the hint below)" in out and "Hint: " in out and "Hint: " in ok.message
 
 
 def test_a_crashing_answer_is_reported(capsys):

@@ -1,5 +1,6 @@
 """The notebooks' interactive views, driven headless: set a control's value, check what the view recomputed."""
 
+import base64
 import math
 from types import SimpleNamespace
 
@@ -46,6 +47,13 @@ def test_views_redraw_through_interactive_output(monkeypatch):
     view = interactive.grasp_explorer(np.zeros((100, 120, 3), np.uint8), Grasp(50, 40, 0.0, 30, 10))
     assert calls == [["angle", "length", "width", "x", "y"]]
     assert isinstance(view.output, widgets.Output) and view.output in view.widget.children
+
+
+def test_an_explorer_carries_its_figure_for_front_ends_without_widgets():
+    view = interactive.grasp_explorer(np.zeros((100, 120, 3), np.uint8), Grasp(50, 40, 0.0, 30, 10))
+    bundle = view._repr_mimebundle_()
+    assert bundle["application/vnd.jupyter.widget-view+json"]["model_id"] == view.widget.model_id
+    assert base64.b64decode(bundle["image/png"]).startswith(b"\x89PNG")
 
 
 # --- notebook 01 --------------------------------------------------------------------------
