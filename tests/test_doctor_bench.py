@@ -1,4 +1,14 @@
-from agn_lite.bench import benchmark, format_benchmark, machine_warning, row_warning
+import torch
+
+from agn_lite.bench import (
+    benchmark,
+    format_benchmark,
+    format_training_speed,
+    machine_warning,
+    row_warning,
+    training_speed,
+)
+from agn_lite.device import default_threads, use_threads
 from agn_lite.doctor import problems, versions
 
 
@@ -41,8 +51,6 @@ def test_benchmark_flags_rows_that_do_not_add_up_and_a_busy_machine():
 
 
 def test_training_speed_runs_the_training_loop_with_data():
-    from agn_lite.bench import format_training_speed, training_speed
-
     result = training_speed(device="cpu", steps=2, warmup=1, n_images=4)
     assert result["steps"] == 2 and result["batch_size"] == 8 and result["model"] == "agn"
     assert result["steps_per_s"] > 0 and 0 < result["data_ms"] < result["ms_per_step"]
@@ -50,10 +58,6 @@ def test_training_speed_runs_the_training_loop_with_data():
 
 
 def test_thread_policy(monkeypatch):
-    import torch
-
-    from agn_lite.device import default_threads, use_threads
-
     monkeypatch.setenv("AGN_LITE_THREADS", "3")
     assert default_threads() == 3
     monkeypatch.delenv("AGN_LITE_THREADS")

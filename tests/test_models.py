@@ -6,6 +6,7 @@ import torch.nn.functional as F
 
 from agn_lite.data import INPUT_CHANNELS
 from agn_lite.errors import InputError
+from agn_lite.inference import fold_batchnorm
 from agn_lite.models import AGN, FCN, GGCNN, MODEL_NAMES, AttentionGate, Conv1x1, build_model, count_parameters
 
 SIZES = [(224, 224), (96, 128)]  # multiples of the AGN's stride, 16
@@ -193,8 +194,6 @@ def test_eval_deterministic(name):
 
 @pytest.mark.parametrize("name", MODEL_NAMES)
 def test_folding_batchnorm_keeps_the_outputs(name):
-    from agn_lite.inference import fold_batchnorm
-
     torch.manual_seed(5)
     model = build_model(name, "rgb")
     with torch.no_grad():  # non-trivial running statistics

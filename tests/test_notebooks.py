@@ -17,12 +17,14 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from nbclient import NotebookClient
+
+from agn_lite.synthetic import ensure_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = REPO / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("[0-9][0-9]_*.ipynb"))
-EXPECTED = ["01_grasp_representation", "02_grasp_maps", "03_fcn_vs_attention", "04_attention_maps",
-            "05_evaluation"]
+EXPECTED = ["01_grasp_representation", "02_grasp_maps", "03_fcn_vs_attention", "04_attention_maps", "05_evaluation"]
 CELL_TIMEOUT = 300  # seconds per cell; quick mode needs a few
 QUICK_BUDGET = 120  # seconds per notebook in quick mode (the target is 60 s on 2 cores)
 
@@ -76,29 +78,32 @@ def test_doctor_is_mentioned_in_the_first_lesson():
 @pytest.fixture(scope="module")
 def lesson_data():
     """Generate the synthetic set once, before the first notebook (not inside its time budget)."""
-    from agn_lite.synthetic import ensure_dataset
-
     return ensure_dataset(progress=False)
 
 
 def execute(path: Path, workdir: Path, monkeypatch):
     """Run a copy of ``path`` in ``workdir`` on a fresh kernel of *this* Python, in quick mode."""
-    from nbclient import NotebookClient
-
     # A private kernelspec "python3" pointing at this interpreter: a system-wide python3
     # kernel from another environment must not be picked up. JUPYTER_PATH is searched first.
     spec = workdir / "jupyter" / "kernels" / "python3"
     spec.mkdir(parents=True)
-    (spec / "kernel.json").write_text(json.dumps({
-        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
-        "display_name": "Python 3 (ipykernel)", "language": "python"}))
+    (spec / "kernel.json").write_text(
+        json.dumps(
+            {
+                "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+                "display_name": "Python 3 (ipykernel)",
+                "language": "python",
+            }
+        )
+    )
     monkeypatch.setenv("JUPYTER_PATH", str(workdir / "jupyter"))
     monkeypatch.setenv("AGN_LITE_QUICK", "1")  # the kernel inherits this process's environment
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [os.environ.get("PYTHONPATH"), str(REPO)])))
     shutil.copy(path, workdir / path.name)
     nb = nbformat.read(workdir / path.name, as_version=4)
-    client = NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
-                            resources={"metadata": {"path": str(workdir)}})
+    client = NotebookClient(
+        nb, timeout=CELL_TIMEOUT, kernel_name="python3", resources={"metadata": {"path": str(workdir)}}
+    )
     start = time.perf_counter()
     client.execute()
     return nb, time.perf_counter() - start
