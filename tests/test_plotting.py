@@ -105,6 +105,59 @@ def test_show_maps_panels_and_colour_ranges():
     assert [ax.images[0].get_clim() for ax in axes[1:]] == [(0, 1), (-90, 90), (0, 150)]
     assert np.nanmax(axes[2].images[0].get_array()) == pytest.approx(math.degrees(0.4), abs=1e-3)
     assert len(axes[0].figure.axes) == 4 + 3  # a colorbar for each map, none for the image
+    assert axes[0].figure.get_layout_engine() is not None  # laid out: no colorbar under its neighbour
+
+
+def test_show_maps_greys_out_angle_and_width_where_there_is_no_grasp():
+    rect = Grasp(50, 50, 0.0, 40, 20).to_rectangle()  # angle 0: the same number as the filler outside
+    q, angle, width = draw_maps([rect], (100, 100))
+    axes = plotting.show_maps(q, angle, width)
+    for ax in axes[1:]:
+        shown = ax.images[0]
+        assert np.array_equal(np.ma.getmaskarray(shown.get_array()), q == 0)  # masked exactly outside
+        assert shown.get_cmap().get_bad() == pytest.approx(to_rgba(plotting.NO_GRASP))
+        assert "no grasp" in ax.get_xlabel()
+    assert axes[1].images[0].get_cmap().name.startswith("twilight")  # cyclic: -90 and +90 deg look alike
+    raw = plotting.show_maps(q, angle, width, masked=False)
+    assert not np.ma.getmaskarray(raw[1].images[0].get_array()).any() and raw[1].get_xlabel() == ""
+
+
+def test_show_targets_masks_cos_sin_width_and_says_what_they_hold_there():
+    q, angle, width = draw_maps([Grasp(50, 50, 0.7, 40, 20).to_rectangle()], (100, 100))
+    axes = plotting.show_targets(encode(q, angle, width))
+    assert [ax.get_title() for ax in axes] == ["quality", "cos 2θ", "sin 2θ", "width / 150"]
+    assert [ax.images[0].get_clim() for ax in axes] == [(0, 1), (-1, 1), (-1, 1), (0, 1)]
+    assert [ax.get_xlabel() for ax in axes[1:]] == [f"grey: q = 0, target {v} there" for v in (1, 0, 0)]
+    assert np.array_equal(np.ma.getmaskarray(axes[1].images[0].get_array()), q == 0)
+    assert np.nanmax(axes[1].images[0].get_array()) == pytest.approx(math.cos(1.4), abs=1e-5)
+    raw = plotting.show_targets(encode(q, angle, width), masked=False)
+    assert raw[1].images[0].get_array()[0, 0] == 1 and raw[1].get_xlabel() == ""  # the stored cos 2θ outside
+
+
+def test_show_quality_maps_counts_positive_pixels():
+    rects = [Grasp(50, 50, 0.0, 30, 10).to_rectangle()]
+    whole, third = (draw_maps(rects, (100, 100), shrink=s)[0] for s in (1.0, 1 / 3))
+    fig = plotting.show_quality_maps(np.zeros((100, 100, 3), np.uint8), rects, {"whole": whole, "third": third})
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles == ["crop + rectangles", f"whole: {int(whole.sum())} pixels", f"third: {int(third.sum())} pixels"]
+    assert int(third.sum()) < int(whole.sum()) / 2
+
+
+def test_show_augmentations_draws_fresh_crops_kept_to_their_frame():
+    calls = []
+
+    def item(index):
+        calls.append(index)
+        x = np.random.default_rng(len(calls)).normal(size=(3, 64, 64)).astype(np.float32)
+        corners = Grasp(60, 32, 0.0, 30, 10).to_rectangle().corners[None]  # crosses the right edge
+        return torch.from_numpy(x), torch.zeros(4, 64, 64), torch.from_numpy(corners.astype(np.float32))
+
+    dataset = type("Draws", (), {"__getitem__": lambda self, i: item(i)})()
+    fig = plotting.show_augmentations(dataset, index=2, count=3)
+    assert calls == [2, 2, 2] and len(fig.axes) == 6
+    top = fig.axes[0]
+    assert top.get_xlim() == (-0.5, 63.5) and top.get_ylim() == (63.5, -0.5)  # not widened by the rectangle
+    assert [ax.get_title() for ax in fig.axes[:2]] == ["draw 1: input", "draw 2: input"]
 
 
 def test_draw_maps_view_dashes_the_shrunk_centres():

@@ -109,6 +109,8 @@ def test_maps_explorer_shrink_rotation_zoom():
     assert "zoomed x1.5" in view.stats_text.value
     assert view.crop.shape == (224, 224, 3)
     assert [a.get_title() for a in view.figure.axes[1:4]] == ["quality", "angle (deg)", "width (px)"]
+    angle_shown = view.figure.axes[2].images[0].get_array()
+    assert np.array_equal(np.ma.getmaskarray(angle_shown), view.maps[0] == 0)  # no grasp: grey, not 0 deg
 
 
 # --- notebook 04 --------------------------------------------------------------------------
