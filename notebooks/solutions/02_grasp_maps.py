@@ -9,12 +9,12 @@ from agn_lite import exercises
 from agn_lite.maps import WIDTH_SCALE
 
 
-# Exercise 1: decode the angle from the two encoded channels.
+# Exercise 1: decode the angle from the two encoded channels; np.arctan2 works on numbers and whole maps.
 def decode_angle(cos2, sin2):
     return 0.5 * np.arctan2(sin2, cos2)  # arctan2 keeps the quadrant of 2 theta; halving gives [-pi/2, pi/2]
 
 
-# Exercise 2: the width target.
+# Exercise 2: the width target; np.clip (not min/max) works on whole maps too.
 def width_target(width_px):
     return np.clip(width_px / WIDTH_SCALE, 0.0, 1.0)
 
@@ -23,6 +23,10 @@ def width_target(width_px):
 # near the jaws. A grasp centred there would put one jaw on the object: the network learns
 # to rate off-centre grasps highly, and the peak of the quality map is less sharp. With the
 # centre third only pixels near the middle of the opening are positives.
+# With 1/5 the positives shrink again: on the notebook's sample (pcd0116) the explorer counts
+# 1219 of 50176 pixels (2.4%) against 2024 (4.0%) at 1/3, strips 8-10 px wide. Even fewer
+# pixels then say "grasp here" against the "no grasp" rest, so the loss is dominated by the
+# background, and the loss treats a peak a few pixels off the strip as background.
 
 if __name__ == "__main__":
     exercises.check_angle_decoding(decode_angle)
