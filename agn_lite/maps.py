@@ -22,7 +22,7 @@ import numpy as np
 
 from . import checks
 from .errors import InputError
-from .grasp import Grasp, polygon_mask
+from .grasp import Grasp, polygon_mask, wrap_angle
 
 WIDTH_SCALE = 150.0  # px: widths are stored as width / WIDTH_SCALE, clipped to [0, 1]
 MIN_WIDTH = 1.0  # px: the narrowest decoded opening (a Grasp needs a width above 0)
@@ -91,7 +91,8 @@ def decode(q, cos2, sin2, width, sigma_quality: float = 2.0, sigma_angle: float 
 
     Quality, cos 2theta and sin 2theta are smoothed with Gaussians before the angle is
     computed as 0.5 * atan2(sin, cos). Smoothing the angle itself would be wrong: an
-    average of +89 deg and -89 deg (the same grasp, 2 deg apart) is 0 deg.
+    average of +89 deg and -89 deg (the same grasp, 2 deg apart) is 0 deg. The angle is
+    wrapped into [-pi/2, pi/2), the kit's convention (atan2 alone can give exactly +pi/2).
     Width is scaled back by the same ``WIDTH_SCALE`` used by :func:`encode` and clipped
     to [``MIN_WIDTH``, ``WIDTH_SCALE``]: the range the targets span (a network can
     predict a negative width, which is no opening at all).
@@ -101,7 +102,8 @@ def decode(q, cos2, sin2, width, sigma_quality: float = 2.0, sigma_angle: float 
     cos2 = _blur(np.asarray(cos2, np.float32), sigma_angle)
     sin2 = _blur(np.asarray(sin2, np.float32), sigma_angle)
     width_px = _blur(np.asarray(width, np.float32), sigma_width) * np.float32(WIDTH_SCALE)
-    return q, 0.5 * np.arctan2(sin2, cos2), np.clip(width_px, MIN_WIDTH, WIDTH_SCALE)
+    angle = wrap_angle(0.5 * np.arctan2(sin2, cos2)).astype(np.float32)  # atan2 gives +pi at sin = +0, cos < 0
+    return q, angle, np.clip(width_px, MIN_WIDTH, WIDTH_SCALE)
 
 
 def _plateau_centre(labels: np.ndarray, stats: np.ndarray, k: int) -> tuple[int, int, float]:

@@ -91,3 +91,11 @@ def test_quirk_a_perfect_centre_can_fail_with_the_half_width_jaw(cornell_dir):
     exact = Grasp(g.x, g.y, g.angle, g.width, g.width / 2)
     assert not is_correct(exact, [thin])
     assert is_correct(Grasp(g.x, g.y, g.angle, g.width, g.length), [thin])
+
+
+def test_decoded_angles_keep_the_convention():
+    # cos 2theta = -1, sin 2theta = +0: atan2 gives +pi, half of it +pi/2, outside [-pi/2, pi/2).
+    q, cos2, sin2, width = np.ones((3, 3)), -np.ones((3, 3)), np.zeros((3, 3)), np.full((3, 3), 0.2)
+    _, angle, _ = decode(q, cos2, sin2, width, sigma_angle=0)
+    assert angle.dtype == np.float32 and np.all((angle >= -np.pi / 2) & (angle < np.pi / 2))
+    assert np.allclose(angle, -np.pi / 2)  # the same grasp, written the convention's way
