@@ -11,9 +11,10 @@ Every view is built by one function and returned as an object holding
 the view's ``update`` with the controls' values whenever one changes, inside the
 ``Output`` it returns (cleared first). ``update`` recomputes the state and the text and
 returns one fresh figure, drawn by :mod:`agn_lite.plotting`; the view shows it and
-closes it, so nothing is shown twice or goes stale. The notebooks display
-``view.figure`` once as a plain image before ``view.widget``: that static copy is what
-GitHub, nbconvert and CI show, where widgets do not render.
+closes it, so nothing is shown twice or goes stale. A notebook shows a view by ending a
+cell with it: its display carries the widget and the current figure as a PNG, and a front
+end that cannot render widgets (GitHub, nbconvert, a JupyterLab without the widget
+extension) shows the figure instead.
 
 ==========================  ========  ======================================================
 view                        notebook  controls
