@@ -253,6 +253,14 @@ def test_plot_jaccard_sweep_measured_solid_paper_dashed():
     same = [line for line in paper if "AGN" in line.get_label()]
     assert same and all(line.get_color() == measured.get_color() for line in same)  # the paper's AGN in our colour
     assert len(ax.lines) == 1 + len([k for k in TABLE_I if "AGN" in k or "GG-CNN" in k])
+    assert legend_outside(ax), "the legend covers the curves"
+
+
+def legend_outside(ax) -> bool:
+    """The axes' legend lies wholly outside the axes (it covers nothing plotted)."""
+    ax.figure.canvas.draw()
+    legend, box = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    return legend.x0 >= box.x1 or legend.x1 <= box.x0 or legend.y0 >= box.y1 or legend.y1 <= box.y0
 
 
 def test_draw_metric_view_bars_and_verdicts():
@@ -268,4 +276,16 @@ def test_draw_metric_view_bars_and_verdicts():
     assert passed == [True] * 4 + [False] * 2
     assert "accuracy 66.7%" in bars.get_title() and bars.lines[-1].get_ydata()[0] == 0.3  # the threshold line
     assert len(fig.axes) == 1 + 5 and fig.axes[5].get_title() == "image 4: FAIL\nreason 4"
-    assert list(bars.lines[0].get_xdata()) == [5]  # the zero bar is marked
+    assert list(bars.lines[0].get_xdata()) == [5]  # the zero bar is marked ...
+    legend = [t.get_text() for t in bars.get_legend().get_texts()]
+    assert legend[0].startswith("best IoU 0") and "Jaccard threshold 0.30" in legend  # ... and the mark explained
+    assert "labels (images below)" in legend and "AGN's best grasp" in legend  # the thumbnails' colours
+    assert legend_outside(bars)
+
+
+def test_draw_metric_view_explains_no_mark_that_is_not_there():
+    truths = [[Grasp(100, 100, 0, 60, 30).to_rectangle()]] * 2
+    results = [(True, 0.9, "fine"), (False, 0.1, "too little")]
+    fig = plotting.draw_metric_view("FCN", [np.zeros((224, 224, 3), np.uint8)] * 2, truths, [[]] * 2, results, 0.25)
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert not any("IoU 0" in t for t in legend) and legend[0] == "Jaccard threshold 0.25"
