@@ -61,6 +61,10 @@ def look_down_transform(position=(0.6, 0.0, 1.1)) -> np.ndarray:
     down the image, z along the viewing direction. Here the camera's z points down
     (-z robot), image right is the robot's right (-y) and image down points back
     towards the robot (-x). The columns of R are the camera axes in robot coordinates.
+
+    So the image is a top view with the robot's front (+x) at the top: counter-clockwise on
+    screen is counter-clockwise about the robot's z (no sign flips), but image angle 0
+    (pointing right) is yaw -90 deg, hence yaw = image angle - 90 deg (modulo 180 deg).
     """
     rotation = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     return transform(rotation, position)

@@ -12,6 +12,7 @@ figure                          notebook  what
 :func:`plot_rectangles`         01        rectangles on an axis, jaw plates thicker
 :func:`draw_grasp`              01        one grasp: corners p0..p3, opening arrow, centre
 :func:`draw_grasp_pair`         01        the whole image and a close-up of one grasp
+:func:`draw_labels`             01        an image's positive and negative labels, close up
 :func:`draw_grasps`             --        rectangles drawn into the pixels (``predict --out``)
 :func:`show_maps`               02        quality, angle and width maps
 :func:`draw_maps_view`          02        a crop with its rectangles beside their maps
@@ -129,6 +130,40 @@ def draw_grasp_pair(image: np.ndarray, grasp, zoom: float | None = None):
     axes[0].set_title(f"the whole image ({image.shape[1]}x{image.shape[0]} px); dotted: the close-up", fontsize=9)
     axes[0].axis("off")
     draw_grasp(image, rect, axes[1], zoom=zoom)
+    fig.tight_layout()
+    return fig
+
+
+def draw_labels(image: np.ndarray, positives, negatives=(), margin: float = 25):
+    """An image's labels in three panels: the whole image, then close-ups of its positive and negative rectangles.
+
+    Rectangles of one object overlap at full-image scale; the close-ups (one square
+    around all of the rectangles, plus ``margin`` px each side) draw them thin and keep
+    the two kinds apart. Returns the figure (notebook 01).
+    """
+    rects = [as_rectangle(r) for r in (*positives, *negatives)]
+    if rects:
+        corners = np.concatenate([r.corners for r in rects])
+        (x0, y0), (x1, y1) = corners.min(axis=0), corners.max(axis=0)
+        side = max(x1 - x0, y1 - y0, 60) + 2 * margin
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    else:
+        side, cx, cy = max(image.shape[:2]), image.shape[1] / 2, image.shape[0] / 2
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.7), gridspec_kw={"width_ratios": [4, 3, 3]})
+    axes[0].imshow(image)
+    sx, sy = cx - side / 2, cy - side / 2
+    axes[0].plot([sx, sx + side, sx + side, sx, sx], [sy, sy, sy + side, sy + side, sy], ":", color="yellow")
+    axes[0].set_title(f"the whole image ({image.shape[1]}x{image.shape[0]} px); dotted: the close-ups", fontsize=9)
+    for ax, items, colour, name in (
+        (axes[1], positives, GT_COLOUR, "positive (cpos)"),
+        (axes[2], negatives, FAIL_COLOUR, "negative (cneg)"),
+    ):
+        ax.imshow(image)
+        plot_rectangles(ax, items, color=colour, linewidth=0.8)
+        ax.set_xlim(cx - side / 2, cx + side / 2)
+        ax.set_ylim(cy + side / 2, cy - side / 2)
+        ax.set_title(f"{len(items)} {name}; thick: the jaws", fontsize=9)
+    _off(*axes)
     fig.tight_layout()
     return fig
 

@@ -94,6 +94,25 @@ def test_draw_grasp_pair_shows_the_close_up_square():
     assert "640x480" in whole.get_title() and np.diff(close.get_xlim())[0] == pytest.approx(120)
 
 
+def test_draw_labels_keeps_positives_and_negatives_apart_close_up():
+    positives = [Grasp(300, 200, 0.0, 40, 20), Grasp(320, 210, 0.5, 30, 20)]
+    negatives = [Grasp(310, 190, 1.2, 60, 20).to_rectangle()]
+    fig = plotting.draw_labels(np.zeros((480, 640, 3), np.uint8), positives, negatives, margin=10)
+    whole, good, bad = fig.axes
+    assert len(whole.lines) == 1 and whole.lines[0].get_linestyle() == ":"  # the close-ups' square, no rectangle
+    assert len(lines_of(good, plotting.GT_COLOUR)) == 6 and not lines_of(good, plotting.FAIL_COLOUR)
+    assert len(lines_of(bad, plotting.FAIL_COLOUR)) == 3 and not lines_of(bad, plotting.GT_COLOUR)
+    assert good.lines[0].get_linewidth() < 1.5  # thinner than plot_rectangles' default
+    corners = np.concatenate([g.to_rectangle().corners for g in positives] + [negatives[0].corners])
+    x0, x1 = corners[:, 0].min(), corners[:, 0].max()
+    for ax in (good, bad):  # one square around every rectangle, the margin each side
+        left, right = ax.get_xlim()
+        assert left == pytest.approx((x0 + x1) / 2 - (right - left) / 2) and right - left >= x1 - x0 + 20
+        assert ax.get_ylim()[0] > ax.get_ylim()[1]  # y down, as in the image
+    assert np.ptp(whole.lines[0].get_xdata()) == pytest.approx(right - left)
+    assert "2 positive" in good.get_title() and "1 negative" in bad.get_title()
+
+
 # --- notebook 02 --------------------------------------------------------------------------
 
 

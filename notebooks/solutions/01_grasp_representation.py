@@ -23,10 +23,16 @@ def my_pixel_to_camera(u, v, depth, K):
     return np.array([(u - cx) * depth / fx, (v - cy) * depth / fy, depth])
 
 
-# Exercise 3 (discussion): turning a grasp by 180 degrees swaps p0<->p2 and p1<->p3. The
-# rectangle covers the same pixels and the gripper closes on the same two contact points,
-# so it is the same grasp; only the angle changes by pi, which wrap_angle undoes. That is why
-# the kit keeps angles in [-pi/2, pi/2).
+# Exercise 3 (discussion): the vector and the corners are identical at 30 and -150 degrees,
+# because a Grasp wraps its angle into [-90, 90) deg when it is made (-150 becomes 30, as the
+# explorer's note says) and to_rectangle() builds the corners from the wrapped angle. Without
+# the wrap, -150 deg would give the same four points listed from p2 (p0<->p2, p1<->p3): what
+# section 2 did by hand. That turned the edge p0 -> p1 around (raw angle +180 deg), but the
+# rectangle (IoU 1), the contact points and so the grasp stayed the same; the robot's yaw is
+# kept modulo 180 deg too, so it gets the same command. A network predicting theta~ in degrees
+# would be punished for answering -89 when the label says 89, although the two grasps are 2 deg
+# apart, and averaging them would give 0: the grasp turned by 90 deg. Notebook 02 encodes the
+# angle as cos 2theta, sin 2theta, which is the same for theta and theta + 180 deg.
 
 if __name__ == "__main__":
     exercises.check_angle_from_corners(angle_from_corners)
