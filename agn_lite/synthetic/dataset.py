@@ -34,7 +34,7 @@ from ..errors import InputError
 from ..grasp import save_cornell_rectangles
 from .scene import Scene, render_scene
 
-#: Images in the default set (about 135 objects), generated in about 50 s on first use
+#: Images in the default set (about 135 objects), generated in 48 s (2 idle CPU cores) to 2 minutes on first use
 #: (141 MB on disk; measured on 2 CPU cores). Measured: AGN trained on 200 images reached 65% on the test
 #: split, on 500 images 82% -- the 7k-parameter net needs the variety.
 DEFAULT_N = 500
