@@ -19,9 +19,9 @@ above what the benchmark itself explains), gets a ``warning``: rerun it alone.
 Models run as ``predict`` runs them: BatchNorm folded into the convolutions.
 
 The input is the image-centred crop of one synthetic scene (rendered in memory, no
-dataset needed), so the post-processing sees realistic maps. AGN and FCN use the
-shipped weights when present; GG-CNN is randomly initialised (its speed does not
-depend on its weights).
+dataset needed), so the post-processing sees realistic maps. Each network uses its
+shipped weights when present, else a random initialisation (speed does not depend
+on the weights).
 
 ``bench --train`` (:func:`training_speed`) times the training loop itself: steps per
 second at batch 8, 224 x 224, *data included* (crops, augmentation, target maps), run

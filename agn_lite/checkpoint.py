@@ -169,7 +169,7 @@ def load_weights(net: torch.nn.Module, payload: dict, path) -> None:
 def pretrained_path(model: str = "agn", input: str = "rgb") -> Path:
     """Path of a checkpoint shipped with the kit (``agn_lite/weights/``), e.g. for notebooks 03-05.
 
-    ``model`` is ``"agn"``, ``"fcn"`` or ``"agn_att"`` (the AGN trained with the kit's
+    ``model`` is ``"agn"``, ``"fcn"``, ``"ggcnn"`` or ``"agn_att"`` (the AGN trained with the kit's
     attention loss, ``train --attention-loss 0.5``; see ``weights/MODEL_CARD.md``).
     """
     path = WEIGHTS_DIR / f"{model}_{input}.pt"
