@@ -269,3 +269,46 @@ def test_draw_metric_view_bars_and_verdicts():
     assert "accuracy 66.7%" in bars.get_title() and bars.lines[-1].get_ydata()[0] == 0.3  # the threshold line
     assert len(fig.axes) == 1 + 5 and fig.axes[5].get_title() == "image 4: FAIL\nreason 4"
     assert list(bars.lines[0].get_xdata()) == [5]  # the zero bar is marked
+
+
+def texts_of(fig):
+    return [t.get_text() for ax in fig.axes for t in ax.texts]
+
+
+def test_draw_architecture_reads_channels_and_sizes_off_the_model():
+    from agn_lite.models import FCN
+
+    agn = AGN().train()
+    fig = plotting.draw_architecture({"AGN": agn, "FCN": FCN()})
+    assert [ax.get_title() for ax in fig.axes] == ["AGN", "FCN"] and agn.training  # its mode is left as it was
+    agn_texts, fcn_texts = ([t.get_text() for t in ax.texts] for ax in fig.axes)
+    for expected in (
+        "input\n3 ch · 224×224",
+        "enc1: conv 3×3, stride 2\n8 ch · 112×112",
+        "enc2: sep 3×3, stride 2\n16 ch · 56×56",
+        "mid: sep 3×3, dilation 2\n32 ch · 14×14",
+        "dec3: sep 3×3 on cat(32+24 ch)\n24 ch · 28×28",
+        "head: 1×1 conv\n4 ch · 56×56",
+        "maps = up ×4 (bilinear)\n4 ch · 224×224",
+    ):
+        assert expected in agn_texts and expected in fcn_texts
+    assert "gate 1: α1\n1 ch · 56×56" in agn_texts and "gate 2: α2\n1 ch · 28×28" in agn_texts
+    assert not any("gate 1" in t for t in fcn_texts) and "skip f2: no gate" in fcn_texts
+    assert len(fig.axes[0].patches) == 14 and len(fig.axes[1].patches) == 12  # the FCN: no gate boxes
+    small = texts_of(plotting.draw_architecture(AGN("depth"), size=128))
+    assert "input\n1 ch · 128×128" in small and "gate 1: α1\n1 ch · 32×32" in small
+
+
+def test_plot_seed_spread_a_dot_per_seed_a_bar_per_model():
+    accuracies = {"FCN": {0: 74.0, 1: 74.0, 2: 72.0}, "AGN": {0: 82.0, 1: 64.0, 2: 68.0}}
+    ax = plotting.plot_seed_spread(accuracies, n_images=50)
+    dots = [line for line in ax.lines if line.get_marker() == "o"]
+    assert sorted(float(line.get_ydata()[0]) for line in dots) == [64.0, 68.0, 72.0, 74.0, 74.0, 82.0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["FCN", "AGN"]
+    texts = [t.get_text() for t in ax.texts]
+    assert "73.3 ± 1.2" in texts and "71.3 ± 9.5" in texts and "1 image\n= 2 points" in texts
+    bars = ax.containers  # errorbar containers: mean ± sd
+    assert len(bars) == 2 and bars[1].lines[0].get_ydata()[0] == pytest.approx(71.333, abs=1e-3)
+    ticks = ax.get_yticks()
+    assert np.allclose(np.diff(ticks), 2.0)  # a grid line per test image
+    assert "grid: one image (2 points)" in ax.get_title()
