@@ -180,6 +180,17 @@ def pretrained_path(model: str = "agn", input: str = "rgb") -> Path:
     return path
 
 
+def shipped_results() -> dict:
+    """The ``results.json`` of the ``reproduce`` run behind the shipped weights (notebook 03).
+
+    ``weights/reproduce_results.json``: per run (``runs["agn_seed1"]`` ...) its model,
+    seed and accuracy per crop and Jaccard threshold; ``summary[model][crop][J]`` the
+    spread over seeds (:func:`agn_lite.evaluate.spread`); ``agn_vs_fcn`` the verdicts of
+    :func:`agn_lite.evaluate.compare_runs`. The shipped checkpoints are its seed-0 runs.
+    """
+    return json.loads((WEIGHTS_DIR / "reproduce_results.json").read_text())
+
+
 def load_history(checkpoint) -> dict:
     """The training history recorded beside a checkpoint (notebook 03).
 

@@ -90,3 +90,26 @@ def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
         parts.append(f"J {j}: {sa['mean']:.1f} vs {sb['mean']:.1f}, {verdict}")
     n = min(s["n"] for s in (*a.values(), *b.values()))
     return f"{name_a} vs {name_b} over {n} run(s) each — " + "; ".join(parts) + "."
+
+
+#: How the runs of a ``reproduce`` results.json are named in the lessons' tables and figures.
+RUN_LABELS = {"fcn": "FCN", "agn": "AGN", "agn+att": "AGN+att", "ggcnn": "GG-CNN"}
+
+
+def per_seed(results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_centre", jaccard: str = "0.25") -> dict:
+    """Accuracy in % of every seed of each model in a ``reproduce`` results.json, at one crop and threshold.
+
+    Returns ``{label: {seed: accuracy}}``, e.g. ``{"FCN": {0: 74.0, 1: 74.0, 2: 72.0}, ...}``,
+    the labels of :data:`RUN_LABELS`, seeds in order. ``results`` is what
+    :func:`agn_lite.checkpoint.shipped_results` returns. Notebook 03 (one run is not a result).
+    """
+    table = {}
+    for model in models:
+        runs = [r for key, r in results["runs"].items() if key.rsplit("_seed", 1)[0] == model]
+        if not runs:
+            raise KeyError(f"no runs of {model!r} in these results (runs: {', '.join(results['runs'])})")
+        runs.sort(key=lambda r: r["seed"])
+        table[RUN_LABELS.get(model, model)] = {
+            r["seed"]: round(100 * r["accuracy"][crop]["accuracy"][jaccard], 6) for r in runs
+        }
+    return table

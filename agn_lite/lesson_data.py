@@ -142,3 +142,72 @@ def explain(grasps, truths, jaccard: float = 0.25, angle_tol_deg: float = 30.0) 
         k = int(ious.argmax())
         return False, best, f"angle {angles[k]:.0f} deg off (IoU {ious[k]:.2f})"
     return False, best, f"best IoU {best:.2f} <= {jaccard:.2f}"
+
+
+def seed_table(accuracies: dict) -> tuple[list, list]:
+    """``(header, rows)`` of the per-seed table: each model, its accuracy per seed, mean ± sd and min–max.
+
+    ``accuracies`` is :func:`agn_lite.evaluate.per_seed`'s ``{label: {seed: accuracy %}}``
+    (every model with the same seeds); the spread is :func:`agn_lite.evaluate.spread`.
+    For :func:`agn_lite.interactive.format_table`. Notebook 03.
+    """
+    from .evaluate import spread
+
+    seeds = list(next(iter(accuracies.values())))
+    header = ["model", *(f"seed {s}" for s in seeds), "mean ± sd", "min–max"]
+    rows = []
+    for label, by_seed in accuracies.items():
+        s = spread(by_seed.values())
+        rows.append([label, *by_seed.values(), f"{s['mean']:.1f} ± {s['sd']:.1f}", f"{s['min']:.0f}–{s['max']:.0f}"])
+    return header, rows
+
+
+def score_runs(checkpoints: dict, jaccards=("0.25", "0.35"), data=None) -> tuple[list, list, str]:
+    """Score each checkpoint on its own held-out test split: ``(header, rows, caption)`` for a table.
+
+    ``checkpoints`` maps a label to a checkpoint path (with its training history beside
+    it, :func:`agn_lite.checkpoint.load_history`). Each row: the label, the training
+    budget (epochs × batches per epoch = batches), the best epoch (the one ``best.pt``
+    kept, chosen on validation), the number of test images, the accuracy in % per
+    Jaccard threshold and the mean IoU (:func:`agn_lite.evaluate.evaluate_model`). Every
+    run is scored on the test split its own config describes (:func:`held_out_dataset`
+    on ``data``), never on images it trained on; the caption says whether all runs share
+    those images (the same ``split_seed`` and data: they do, whatever their ``seed``).
+    Notebook 03.
+    """
+    from .checkpoint import load_history, load_model
+    from .evaluate import evaluate_model
+
+    header = [
+        "model",
+        "trained (batches)",
+        "best epoch",
+        "test images",
+        *(f"accuracy % (J > {j})" for j in jaccards),
+        "mean IoU",
+    ]
+    rows, splits = [], []
+    for label, path in checkpoints.items():
+        model, config = load_model(path)
+        history = load_history(path)
+        test = held_out_dataset(config, data=data)
+        result = evaluate_model(model, test)
+        epochs, per_epoch = config["epochs"], config["batches_per_epoch"]
+        rows.append(
+            [
+                label,
+                f"{epochs} × {per_epoch} = {epochs * per_epoch:,}",
+                history["best_epoch"],
+                len(test),
+                *(100 * result["accuracy"][j] for j in jaccards),
+                result["mean_iou"],
+            ]
+        )
+        splits.append([s.id for s in test.samples])
+    same = all(ids == splits[0] for ids in splits)
+    caption = (
+        f"every run on the same {len(splits[0])} held-out test images"
+        if same
+        else "each run on its own held-out test split (not the same images: compare with care)"
+    )
+    return header, rows, caption

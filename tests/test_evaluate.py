@@ -34,3 +34,30 @@ def test_a_gap_inside_the_spread_is_called_noise():
     assert "J 0.25: 72.7 vs 69.3, within the spread (no evidence either way)" in text
     assert "J 0.30: 54.0 vs 42.0, AGN better, beyond the spread" in text
     assert "J 0.30: 42.0 vs 54.0, FCN better, beyond the spread" in compare_runs("AGN", b, "FCN", a)
+
+
+def test_per_seed_agrees_with_the_shipped_summary():
+    from agn_lite.checkpoint import shipped_results
+    from agn_lite.evaluate import per_seed
+
+    results = shipped_results()
+    table = per_seed(results)
+    assert list(table) == ["FCN", "AGN", "AGN+att"] and all(list(seeds) == [0, 1, 2] for seeds in table.values())
+    for key, label in (("fcn", "FCN"), ("agn", "AGN"), ("agn+att", "AGN+att")):
+        s, shipped = spread(table[label].values()), results["summary"][key]["gt_centre"]["0.25"]
+        assert s == pytest.approx(shipped)
+    strict = per_seed(results, models=("agn",), crop="image_centre", jaccard="0.45")
+    assert spread(strict["AGN"].values()) == pytest.approx(results["summary"]["agn"]["image_centre"]["0.45"])
+    with pytest.raises(KeyError, match="no runs of 'unet'"):
+        per_seed(results, models=("unet",))
+
+
+def test_per_seed_by_hand():
+    from agn_lite.evaluate import per_seed
+
+    def run(model, seed, accuracy):
+        return {"model": model, "seed": seed, "accuracy": {"gt_centre": {"accuracy": {"0.25": accuracy}}}}
+
+    runs = {"agn_seed2": run("agn", 2, 0.5), "agn_seed0": run("agn", 0, 0.58), "fcn_seed0": run("fcn", 0, 0.6)}
+    results = {"runs": runs | {"agn+att_seed0": run("agn", 0, 0.7)}}  # seeds sorted; 0.58 -> 58.0, not 57.99...
+    assert per_seed(results, models=("agn", "agn+att")) == {"AGN": {0: 58.0, 2: 50.0}, "AGN+att": {0: 70.0}}

@@ -111,3 +111,29 @@ def test_load_history_beside_a_checkpoint(tmp_path):
     with pytest.raises(InputError, match="no training history"):
         checkpoint.load_history(tmp_path / "nothing" / "best.pt")
     assert checkpoint.load_history(checkpoint.pretrained_path("agn"))["epochs"]  # the shipped weights have one
+
+
+def test_seed_table_spread_per_model():
+    header, rows = lesson_data.seed_table({"FCN": {0: 74.0, 1: 74.0, 2: 72.0}, "AGN": {0: 82.0, 1: 64.0, 2: 68.0}})
+    assert header == ["model", "seed 0", "seed 1", "seed 2", "mean ± sd", "min–max"]
+    assert rows == [["FCN", 74.0, 74.0, 72.0, "73.3 ± 1.2", "72–74"], ["AGN", 82.0, 64.0, 68.0, "71.3 ± 9.5", "64–82"]]
+
+
+def test_score_runs_scores_each_run_on_its_own_test_split(folder, tmp_path):
+    def run(name, **settings):
+        config = {"model": "agn", "input": "rgb", "epochs": 3, "batches_per_epoch": 5} | CONFIG | settings
+        torch.manual_seed(0)
+        checkpoint.save_checkpoint(tmp_path / name / "best.pt", AGN(), config)
+        (tmp_path / name / "history.json").write_text(json.dumps({"config": config, "best_epoch": 2}))
+        return tmp_path / name / "best.pt"
+
+    runs = {"seed 0": run("a"), "seed 1": run("b", seed=1, split_seed=0)}
+    header, rows, caption = lesson_data.score_runs(runs, data=folder)
+    assert header[:4] == ["model", "trained (batches)", "best epoch", "test images"] and len(header) == 7
+    assert [r[:4] for r in rows] == [["seed 0", "3 × 5 = 15", 2, 2], ["seed 1", "3 × 5 = 15", 2, 2]]
+    assert caption == "every run on the same 2 held-out test images"  # the seed does not move the split
+    runs["split 1"] = run("c", split_seed=1)
+    same = lesson_data.held_out_dataset(CONFIG, data=folder).samples
+    other = lesson_data.held_out_dataset(CONFIG | {"split_seed": 1}, data=folder).samples
+    assert [s.id for s in same] != [s.id for s in other]
+    assert "each run on its own held-out test split" in lesson_data.score_runs(runs, data=folder)[2]
