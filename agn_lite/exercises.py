@@ -294,6 +294,71 @@ def check_attention_gate(answer) -> Verdict:
         return check(answer, exercise)
 
 
+def _seed_evidence() -> dict:
+    """The numbers behind notebook 03's "is a 4-point gap evidence?" exercise, from the shipped results.json."""
+    from .checkpoint import shipped_results  # here, not at the top: checkpoint loads torch
+    from .evaluate import per_seed, spread
+
+    results = shipped_results()
+    accuracies = per_seed(results, models=("agn", "fcn"))
+    agn, fcn = (spread(accuracies[m].values()) for m in ("AGN", "FCN"))
+    n_images = results["runs"]["agn_seed0"]["accuracy"]["gt_centre"]["n_images"]
+    per_image = 100 / n_images
+
+    def listed(label):
+        return ", ".join(f"{v:.0f}" for v in accuracies[label].values())
+
+    return {
+        "n_images": n_images,
+        "per_image": f"{per_image:g}",
+        "gap_images": f"{GAP_POINTS / per_image:g}",
+        "agn": listed("AGN"),
+        "fcn": listed("FCN"),
+        "agn_sd": f"{agn['sd']:.1f}",
+        "agn_range": f"{agn['max'] - agn['min']:.0f}",
+        "spreads": f"AGN {agn['min']:.0f}–{agn['max']:.0f}, FCN {fcn['min']:.0f}–{fcn['max']:.0f}",
+        "seeds": ", ".join(str(seed) for seed in accuracies["AGN"]),
+        "versus": "more than" if agn["max"] - agn["min"] > GAP_POINTS else "not more than",
+        "overlap": "overlap" if agn["min"] <= fcn["max"] and fcn["min"] <= agn["max"] else "do not overlap",
+    }
+
+
+GAP_POINTS = 4  #: the gap between two single runs that notebook 03's exercise asks about
+
+_SEED_REASONS = (
+    "{gap} points is {gap_images} images out of {n_images} (one image is {per_image} points). With nothing "
+    "changed but the seed ({seeds}), the shipped reproduce run's AGN scored {agn}% (sd {agn_sd} points) and "
+    "its FCN {fcn}%: the same AGN recipe moved {agn_range} points with the seed alone, {versus} the {gap}-point "
+    "gap. The kit's rule (evaluate.compare_runs) calls a gap beyond the spread only when every "
+    "run of one model beats every run of the other; at J > 0.25 these seeds {overlap} ({spreads})."
+)
+
+
+def check_single_run_gap(answer) -> Verdict:
+    """Notebook 03: is a 4-point gap between one AGN run and one FCN run evidence that attention helps? (True/False)
+
+    The right answer is False; both the verdict and the "why" are worked out from the
+    seeds of the shipped ``reproduce`` run (:func:`agn_lite.checkpoint.shipped_results`).
+    """
+    numbers = _seed_evidence() | {"gap": GAP_POINTS}
+    reasons = _SEED_REASONS.format(**numbers)
+    exercise = Exercise(
+        hint=(
+            "first turn the gap into test images (how many points is one image out of "
+            f"{numbers['n_images']}?), then compare it with how far the same model moves between seeds (the "
+            "table of 'One run is not a result')."
+        ),
+        success=f"a single pair of runs is not evidence. {reasons}",
+        cases=(Case((), False),),
+        read=lambda got, e: bool(got) if isinstance(got, (bool, np.bool_)) else None,
+        refused="answer True (it is evidence) or False (it is not), got {got!r}.",
+        right=lambda v, e, a: v == e,
+        mistakes=(Mistake(lambda v, e, a: v, f"it is not evidence. {reasons}"),),
+        function=False,
+    )
+    return check(answer, exercise)
+
+
 # --- notebook 04 ------------------------------------------------------------------------
 
 

@@ -224,3 +224,17 @@ def test_is_correct_checker_agrees_with_the_metric(capsys):
 
     ok, out = verdict(capsys, exercises.check_is_correct, separate)
     assert not ok and "no single ground truth" in out
+
+
+def test_single_run_gap_explains_with_the_shipped_seeds(capsys):
+    ok, out = verdict(capsys, exercises.check_single_run_gap, False)
+    assert ok and out.startswith("Correct!")
+    for number in ("4 points is 2 images out of 50", "82, 64, 68%", "sd 9.5 points", "74, 74, 72%", "moved 18 points"):
+        assert number in out, number
+    assert "these seeds overlap (AGN 64–82, FCN 72–74)" in out
+    ok, out = verdict(capsys, exercises.check_single_run_gap, True)
+    assert not ok and "it is not evidence" in out and "2 images out of 50" in out
+    ok, out = verdict(capsys, exercises.check_single_run_gap, "no")
+    assert not ok and "answer True (it is evidence) or False (it is not)" in out
+    ok, out = verdict(capsys, exercises.check_single_run_gap, None)
+    assert not ok and "Not done yet" in out and "Hint:" in out
