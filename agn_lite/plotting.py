@@ -289,7 +289,7 @@ def _architecture_shapes(model, size: int) -> dict:
     return shapes
 
 
-def draw_architecture(models, size: int = 224, fontsize: float = 7.5):
+def draw_architecture(models, size: int = 224, fontsize: float = 8.5):
     """The AGN (or the FCN) as boxes and arrows: every block, its channels and resolution, the skips and gates.
 
     ``models`` is one :class:`~agn_lite.models.AGN` / :class:`~agn_lite.models.FCN` or
@@ -301,7 +301,7 @@ def draw_architecture(models, size: int = 224, fontsize: float = 7.5):
     ``g``; an FCN's skip goes straight into the concatenation. Notebook 03. Returns the figure.
     """
     models = models if isinstance(models, dict) else {"": models}
-    fig, axes = plt.subplots(1, len(models), figsize=(6.2 * len(models), 5.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(models), figsize=(6.6 * len(models), 6.2), squeeze=False)
     for ax, (title, model) in zip(axes[0], models.items()):
         _draw_architecture(ax, model, size, fontsize)
         ax.set_title(title or type(model).__name__, fontsize=fontsize + 3)
@@ -323,7 +323,7 @@ def _draw_architecture(ax, model, size: int, fontsize: float) -> None:
     up2 = shapes["enc2"][1] // shapes["dec3"][1]
     up_out = shapes["maps"][1] // shapes["head"][1]
     f3, f2 = shapes["enc3"][0], shapes["enc2"][0]
-    left, middle, right = 0.0, 3.3, 6.6  # encoder, gates, decoder
+    left, middle, right = 0.0, 3.55, 7.1  # encoder, gates, decoder
     boxes = {  # name: (x, y, text, colour); y grows downwards
         "input": (left, 0, f"input\n{ch('input')}", "#e8e8e8"),
         "enc1": (left, 1, f"enc1: {_block_text(model.enc1)}\n{ch('enc1')}", "#cfe2f3"),
@@ -332,9 +332,9 @@ def _draw_architecture(ax, model, size: int, fontsize: float) -> None:
         "enc4": (left, 6, f"enc4: {_block_text(model.enc4)}\n{ch('enc4')}", "#cfe2f3"),
         "mid": (middle, 7, f"mid: {_block_text(model.mid)}\n{ch('mid')}", "#cfe2f3"),
         "g3": (right, 5.4, f"g3 = up ×{up3} (bilinear)\n{g3} ch · {res('enc3')}", "#f3f3f3"),
-        "dec3": (right, 4, f"dec3: {_block_text(model.dec3)} on cat({g3}+{f3} ch)\n{ch('dec3')}", "#d9ead3"),
+        "dec3": (right, 4, f"dec3: cat, {_block_text(model.dec3)}\n{g3 + f3} → {ch('dec3')}", "#d9ead3"),
         "g2": (right, 2.8, f"g2 = up ×{up2} (bilinear)\n{g2} ch · {res('enc2')}", "#f3f3f3"),
-        "dec2": (right, 2, f"dec2: {_block_text(model.dec2)} on cat({g2}+{f2} ch)\n{ch('dec2')}", "#d9ead3"),
+        "dec2": (right, 2, f"dec2: cat, {_block_text(model.dec2)}\n{g2 + f2} → {ch('dec2')}", "#d9ead3"),
         "head": (right, 1, f"head: {_block_text(model.head)}\n{ch('head')}", "#d9ead3"),
         "maps": (right, 0, f"maps = up ×{up_out} (bilinear)\n{ch('maps')}", "#e8e8e8"),
     }
@@ -342,7 +342,7 @@ def _draw_architecture(ax, model, size: int, fontsize: float) -> None:
     for gate, (_, _, _, y) in gates.items():
         if getattr(model, gate) is not None:
             boxes[gate] = (middle, y, f"{gate.replace('gate', 'gate ')}: α{gate[-1]}\n{ch(gate)}", "#f9cb9c")
-    half_w, half_h = 1.35, 0.3
+    half_w, half_h = 1.45, 0.3
     for x, y, text, colour in boxes.values():
         ax.add_patch(
             plt.Rectangle(
@@ -367,7 +367,7 @@ def _draw_architecture(ax, model, size: int, fontsize: float) -> None:
                 label,
                 ha="center",
                 va="bottom",
-                fontsize=fontsize - 0.5,
+                fontsize=fontsize - 1.5,
                 color=colour,
             )
 
@@ -393,7 +393,7 @@ def _draw_architecture(ax, model, size: int, fontsize: float) -> None:
             arrow(signal, gate, f"g{skip[-1]}", "#b45f06")
         else:
             arrow(skip, dec, f"skip {f}: no gate", "#1f4e79")
-    ax.text(right, -0.38, "quality, cos 2θ, sin 2θ, width / 150", ha="center", va="bottom", fontsize=fontsize - 0.5)
+    ax.text(right, -0.38, "quality, cos 2θ, sin 2θ, width / 150", ha="center", va="bottom", fontsize=fontsize - 1.5)
     ax.set_xlim(left - half_w - 0.05, right + half_w + 0.05)
     ax.set_ylim(7.4, -0.65)
     ax.set_aspect("auto")

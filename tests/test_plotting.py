@@ -287,7 +287,7 @@ def test_draw_architecture_reads_channels_and_sizes_off_the_model():
         "enc1: conv 3×3, stride 2\n8 ch · 112×112",
         "enc2: sep 3×3, stride 2\n16 ch · 56×56",
         "mid: sep 3×3, dilation 2\n32 ch · 14×14",
-        "dec3: sep 3×3 on cat(32+24 ch)\n24 ch · 28×28",
+        "dec3: cat, sep 3×3\n56 → 24 ch · 28×28",
         "head: 1×1 conv\n4 ch · 56×56",
         "maps = up ×4 (bilinear)\n4 ch · 224×224",
     ):
