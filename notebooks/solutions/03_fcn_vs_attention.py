@@ -20,13 +20,26 @@ def attention_coefficients(f, g, gate):
     return torch.sigmoid(gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))
 
 
-# Exercise 3 (discussion): train both models again with another seed (TrainConfig(seed=1)); the
-# test split stays the same (it depends on split_seed only). On 50 test images the accuracy of
-# one model moves by several points from seed to seed, about as much as the FCN-AGN gap:
-# one run per model is not evidence that attention helps. `python -m agn_lite reproduce`
-# trains three seeds of each and says whether the gap is beyond that spread.
+# Exercise 3: a 4-point gap between one AGN run and one FCN run is not evidence.
+#   4 points is 2 of the 50 test images (one image = 100 / 50 = 2 points). In the shipped
+#   reproduce run the same AGN recipe scored 82, 64 and 68% with seeds 0, 1, 2 (sd 9.5 points):
+#   seeds 1 and 2 alone are 4 points apart with nothing changed but the seed. The kit's rule
+#   (evaluate.compare_runs) calls a gap beyond the spread only when every run of one model beats
+#   every run of the other; at J > 0.25 AGN (64-82) and FCN (72-74) overlap.
+GAP_IS_EVIDENCE = False
+
+# Exercise 4 (discussion, training path): TRAIN = True, SEED = 1. Only `seed` changes (initial
+# weights, augmentation, batch order); the test split depends on split_seed only, so the runs are
+# scored on the same 50 test images. Measured on a 2-core CPU (one thread per run), J > 0.25:
+#   seed 0: FCN 44%, AGN 30%        seed 1: FCN 52%, AGN 52%
+# The AGN moved 22 points and the FCN 8 with the seed alone, more than the gap between them at
+# seed 0 (14 points, FCN ahead) or seed 1 (none). One run per model is not evidence either way.
+# To claim that attention helps you need several seeds of each network at the full budget
+# (`python -m agn_lite reproduce` trains three) and a gap beyond the spread: every AGN seed above
+# every FCN seed (evaluate.compare_runs). On this set that holds only at J > 0.45.
 
 if __name__ == "__main__":
     exercises.check_gate_parameters(GATE2_PARAMETERS)
     assert count_parameters(AGN().gate2) == GATE2_PARAMETERS
     exercises.check_attention_gate(attention_coefficients)
+    exercises.check_single_run_gap(GAP_IS_EVIDENCE)
