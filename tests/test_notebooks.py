@@ -81,8 +81,11 @@ def lesson_data():
     return ensure_dataset(progress=False)
 
 
-def execute(path: Path, workdir: Path, monkeypatch):
-    """Run a copy of ``path`` in ``workdir`` on a fresh kernel of *this* Python, in quick mode."""
+def execute(path: Path, workdir: Path, monkeypatch, replace: tuple[str, str] | None = None):
+    """Run a copy of ``path`` in ``workdir`` on a fresh kernel of *this* Python, in quick mode.
+
+    ``replace=(old, new)`` edits the copy's code first (e.g. to take a lesson's other path).
+    """
     # A private kernelspec "python3" pointing at this interpreter: a system-wide python3
     # kernel from another environment must not be picked up. JUPYTER_PATH is searched first.
     spec = workdir / "jupyter" / "kernels" / "python3"
@@ -101,6 +104,11 @@ def execute(path: Path, workdir: Path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [os.environ.get("PYTHONPATH"), str(REPO)])))
     shutil.copy(path, workdir / path.name)
     nb = nbformat.read(workdir / path.name, as_version=4)
+    if replace:
+        edited = [c for c in nb.cells if c.cell_type == "code" and replace[0] in c.source]
+        assert edited, f"{path.name}: no code cell contains {replace[0]!r}"
+        for cell in edited:
+            cell.source = cell.source.replace(*replace)
     client = NotebookClient(
         nb, timeout=CELL_TIMEOUT, kernel_name="python3", resources={"metadata": {"path": str(workdir)}}
     )
@@ -110,10 +118,14 @@ def execute(path: Path, workdir: Path, monkeypatch):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=ids(NOTEBOOKS))
-def test_runs_top_to_bottom_in_quick_mode(path, tmp_path, monkeypatch, lesson_data):
-    pytest.importorskip("nbclient")
-    nb, seconds = execute(path, tmp_path, monkeypatch)
+@pytest.mark.parametrize(
+    "path, replace",
+    [(path, None) for path in NOTEBOOKS]
+    + [(NOTEBOOK_DIR / "03_fcn_vs_attention.ipynb", ("TRAIN = False", "TRAIN = True"))],
+    ids=ids(NOTEBOOKS) + ["03-training-path"],
+)
+def test_runs_top_to_bottom_in_quick_mode(path, replace, tmp_path, monkeypatch, lesson_data):
+    nb, seconds = execute(path, tmp_path, monkeypatch, replace)
     images, errors, warnings = 0, [], []
     for i, cell in enumerate(nb.cells):
         for output in cell.get("outputs", []):
