@@ -41,6 +41,19 @@ def alpha_mask(alpha: np.ndarray, rectangles, image_shape) -> np.ndarray:
     )
 
 
+def rectangles_on_grid(rectangles, image_shape, grid_shape) -> list[GraspRectangle]:
+    """``rectangles`` (in image pixels) moved onto a coarser grid of ``grid_shape``, an α map's.
+
+    Pixel centres line up: a cell of α1 (H/4) covers 4 x 4 image pixels, so its centre
+    sits at image pixel 4 j + 1.5, and x on the grid is ``(x + 0.5) * s - 0.5`` with
+    ``s`` = grid width / image width (likewise y). Notebook 04's exercise 1 runs the
+    student's function on real α with these.
+    """
+    sx, sy = grid_shape[1] / image_shape[1], grid_shape[0] / image_shape[0]
+    scale, shift = np.array([sx, sy]), np.array([0.5 * sx - 0.5, 0.5 * sy - 0.5])
+    return [GraspRectangle(np.asarray(r.corners, float) * scale + shift) for r in rectangles]
+
+
 def alpha_inside_outside(alpha: np.ndarray, rectangles, image_shape) -> tuple[float, float]:
     """Mean α inside the rectangles and elsewhere, for one image (NaN when a side is empty)."""
     inside = alpha_mask(alpha, rectangles, image_shape)

@@ -8,7 +8,9 @@
 * :func:`crop_image` / :func:`augmented_crop` -- the crop the network sees, as an
   image to look at (notebooks 02-05);
 * :func:`attention_summary` (notebook 04) and :func:`explain` (notebook 05): the
-  numbers behind a table and behind the metric explorer's verdicts.
+  numbers behind a table and behind the metric explorer's verdicts;
+* :func:`gate_ablations` and :func:`reproduced_gate_ablations` (notebook 04): accuracy
+  with the gates switched, measured here and over the seeds of the shipped ``reproduce`` run.
 
 The crops go through the dataset's own transforms (:func:`agn_lite.data.crop_transform`,
 :meth:`agn_lite.data.GraspDataset.transform`), so what a lesson shows is what the
@@ -17,14 +19,18 @@ network is fed.
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import torch
 
-from .attention import alpha_inside_outside, attention_maps
+from .attention import alpha_inside_outside, attention_maps, gate_mode
+from .checkpoint import WEIGHTS_DIR
 from .data import GraspDataset, crop_transform, warp_crop
+from .evaluate import evaluate_model
 from .grasp import GraspRectangle, as_rectangle
 from .inference import grasps_from_output, predict_maps
 from .metrics import best_iou, match_table
@@ -120,6 +126,54 @@ def attention_summary(model, data: SimpleNamespace) -> list[list]:
                 *alpha_inside_outside(alphas[1], truths, image.shape),
             ]
         )
+    return rows
+
+
+#: The gate settings of :func:`gate_ablations`: (row label, gate mode, gates).
+GATE_ABLATIONS = (
+    ("as trained (both gates attend)", "attend", ()),
+    ("gate 1 off: alpha1 := 1", "ones", (1,)),
+    ("gate 2 off: alpha2 := 1", "ones", (2,)),
+    ("both off: alpha := 1", "ones", (1, 2)),
+    ("alpha1 := its mean", "mean", (1,)),
+    ("alpha2 := its mean", "mean", (2,)),
+    ("both: alpha := their mean", "mean", (1, 2)),
+)
+
+
+def gate_ablations(models: dict, dataset: GraspDataset, jaccard: str = "0.25") -> list[list]:
+    """Accuracy (%, J > ``jaccard``) on every image of ``dataset`` of each ``{label: AGN}`` with its
+    gates set as in each row of :data:`GATE_ABLATIONS` (:class:`agn_lite.attention.gate_mode`).
+
+    Returns one row per setting: its label, then one accuracy per model. The models'
+    gates are left as they were. Notebook 04's ablation table.
+    """
+    rows = []
+    for label, mode, gates in GATE_ABLATIONS:
+        row = [label]
+        for model in models.values():
+            with gate_mode(model, mode, *gates):
+                row.append(100 * evaluate_model(model, dataset)["accuracy"][jaccard])
+        rows.append(row)
+    return rows
+
+
+def reproduced_gate_ablations(path=None, jaccard: str = "0.25") -> list[list]:
+    """Per AGN run of a ``reproduce`` ``results.json`` (default: the shipped
+    ``agn_lite/weights/reproduce_results.json``, the run behind the shipped weights):
+    ``[run, accuracy %, accuracy with alpha := its mean, with alpha := 1, alpha ratio
+    inside / elsewhere of gate 1, of gate 2]`` (J > ``jaccard``, gt_centre crop).
+
+    The spread over seeds that notebook 04's single checkpoints cannot show.
+    """
+    results = json.loads(Path(path or WEIGHTS_DIR / "reproduce_results.json").read_text())
+    rows = []
+    for name, run in results["runs"].items():
+        if "alpha" not in run:
+            continue  # FCN, GG-CNN: no gates
+        measured = (run["accuracy"]["gt_centre"], run["gates_mean"], run["gates_ones"])
+        accuracy = [100 * m["accuracy"][jaccard] for m in measured]
+        rows.append([name, *accuracy, run["alpha"]["gate1"]["ratio"], run["alpha"]["gate2"]["ratio"]])
     return rows
 
 

@@ -1,10 +1,14 @@
-"""What the gates attend to: α inside the labels vs elsewhere, checked against a model whose α is known."""
+"""What the gates attend to: α inside the labels vs elsewhere, checked against a model whose α is known;
+the gates switched for ablations, and the ablation tables of notebook 04."""
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 
-from agn_lite.attention import alpha_statistics, gate_mode, gates_off, inside_mask
+from agn_lite import lesson_data
+from agn_lite.attention import alpha_statistics, gate_mode, gates_off, inside_mask, rectangles_on_grid
 from agn_lite.cornell import find_cornell_samples
 from agn_lite.data import GraspDataset
 from agn_lite.grasp import GraspRectangle
@@ -69,3 +73,58 @@ def test_mean_gates_keep_the_scale_that_ones_gates_change():
             _, (mean2, mean1) = model(x, return_attention=True)
     assert np.allclose(mean1.unique().numpy(), alpha1.mean().numpy(), atol=1e-6)
     assert np.allclose(mean2.unique().numpy(), alpha2.mean().numpy(), atol=1e-6)
+
+
+def test_rectangles_on_grid_line_up_with_the_cells_they_cover():
+    # image pixels 8..23 (centres) in x and 4..11 in y: alpha1's cells 2..5 and 1..2 (a cell covers 4 x 4 pixels)
+    box = GraspRectangle([[7.5, 3.5], [23.5, 3.5], [23.5, 11.5], [7.5, 11.5]])
+    (moved,) = rectangles_on_grid([box], (224, 224), (56, 56))
+    on_grid = inside_mask([moved], (56, 56))
+    assert np.argwhere(on_grid).min(axis=0).tolist() == [1, 2] and np.argwhere(on_grid).max(axis=0).tolist() == [2, 5]
+    full = inside_mask([box], (224, 224)).reshape(56, 4, 56, 4).mean(axis=(1, 3)) > 0.5
+    assert np.array_equal(on_grid, full)  # the same cells as the image's mask pooled onto the grid
+    assert np.allclose(rectangles_on_grid([box], (224, 224), (224, 224))[0].corners, box.corners)
+    # pixel centres line up: cell (row 5, col 10) of alpha1 covers pixels 40..43 x 20..23, centred on (41.5, 21.5)
+    centred = GraspRectangle(box.corners - box.center + [41.5, 21.5])
+    assert np.allclose(rectangles_on_grid([centred], (224, 224), (56, 56))[0].center, [10, 5])
+    assert np.allclose(rectangles_on_grid([centred], (224, 224), (28, 28))[0].center, [4.75, 2.25])
+
+
+class RecordingModel:
+    """Stands in for an AGN in :func:`gate_ablations`: two gates whose modes are recorded at each evaluation."""
+
+    def __init__(self):
+        self.gate1, self.gate2 = SimpleNamespace(mode="attend"), SimpleNamespace(mode="attend")
+
+
+def test_gate_ablations_evaluate_each_setting_and_restore_the_gates(monkeypatch):
+    seen = []
+
+    def fake_evaluate(model, dataset):
+        seen.append((model.gate1.mode, model.gate2.mode))
+        return {"accuracy": {"0.25": 0.5 if model.gate1.mode == "attend" else 0.25}}
+
+    monkeypatch.setattr(lesson_data, "evaluate_model", fake_evaluate)
+    a, b = RecordingModel(), RecordingModel()
+    rows = lesson_data.gate_ablations({"A": a, "B": b}, dataset=None)
+    assert [r[0] for r in rows] == [label for label, _, _ in lesson_data.GATE_ABLATIONS]
+    assert seen[::2] == [
+        ("attend", "attend"),
+        ("ones", "attend"),
+        ("attend", "ones"),
+        ("ones", "ones"),
+        ("mean", "attend"),
+        ("attend", "mean"),
+        ("mean", "mean"),
+    ]
+    assert rows[0] == ["as trained (both gates attend)", 50.0, 50.0] and rows[1][1:] == [25.0, 25.0]
+    assert a.gate1.mode == a.gate2.mode == b.gate1.mode == b.gate2.mode == "attend"
+
+
+def test_reproduced_gate_ablations_read_the_shipped_run():
+    rows = {r[0]: r[1:] for r in lesson_data.reproduced_gate_ablations()}
+    assert set(rows) == {f"{m}_seed{s}" for m in ("agn", "agn+att") for s in (0, 1, 2)}  # gated runs only
+    assert rows["agn_seed0"][:3] == pytest.approx([82.0, 36.0, 8.0])  # MODEL_CARD.md: 82 -> 36% (mean), 8% (ones)
+    assert rows["agn_seed0"][3:] == pytest.approx([0.41, 0.45], abs=0.005)
+    assert all(r[3] < 1 and r[4] < 1 for name, r in rows.items() if name.startswith("agn_"))
+    assert all(r[3] > 7 and r[4] > 7 for name, r in rows.items() if name.startswith("agn+att"))
