@@ -173,7 +173,9 @@ def test_gate_parameters(capsys):
 
 
 def test_attention_gate(capsys):
-    good = lambda f, g, gate: torch.sigmoid(gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))
+    def good(f, g, gate):
+        return torch.sigmoid(gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f))))
+
     assert verdict(capsys, exercises.check_attention_gate, good)[0]
     ok, out = verdict(
         capsys, exercises.check_attention_gate, lambda f, g, gate: gate.psi(torch.relu(gate.W_g(g) + gate.W_x(f)))
@@ -195,6 +197,61 @@ def test_alpha_inside_outside(capsys):
     assert not ok and "swapped" in out
     ok, out = verdict(capsys, exercises.check_alpha_inside_outside, lambda a, r: means(a, r, first_only=True))
     assert not ok and "ANY" in out
+
+
+class PaintedAlpha(torch.nn.Module):
+    """Stands in for an AGN: alpha is the input's first channel (1 on the painted label, 0 elsewhere),
+    pooled onto each gate's grid, so a right function must find inside ~1 and elsewhere ~0."""
+
+    def forward(self, x, return_attention=False):
+        a = x[:, :1]
+        return x, [torch.nn.functional.avg_pool2d(a, 8), torch.nn.functional.avg_pool2d(a, 4)]
+
+
+def painted_data():
+    from types import SimpleNamespace
+
+    from agn_lite.grasp import Grasp
+
+    truths = [[Grasp(150, 120, 0.4, 60, 30).to_rectangle()]]
+    x = np.zeros((3, 224, 224), np.float32)
+    x[0] = polygon_mask(truths[0][0].corners, (224, 224))
+    return SimpleNamespace(images=[np.zeros((224, 224, 3), np.uint8)], inputs=[x], truths=truths)
+
+
+def test_alpha_inside_outside_then_runs_on_real_alpha(capsys):
+    def means(alpha, rectangles):
+        mask = np.zeros(alpha.shape, bool)
+        for r in rectangles:
+            mask |= polygon_mask(r.corners, alpha.shape)
+        return alpha[mask].mean(), alpha[~mask].mean()
+
+    data = painted_data()
+    ok = exercises.check_alpha_inside_outside(means, {"painted": PaintedAlpha()}, data)
+    out = capsys.readouterr().out
+    assert ok and out.startswith("Correct! on this made-up map inside > outside, as built")
+    assert "passes more where the grasps are" not in out.split("\n")[0]  # no claim about real gates from made-up data
+    rows = exercises.real_alpha_means(means, {"painted": PaintedAlpha()}, data)
+    assert [(label, gate, shape) for label, gate, shape, _, _ in rows] == [
+        ("painted", 1, (56, 56)),
+        ("painted", 2, (28, 28)),
+    ]
+    for _, _, _, inside, outside in rows:  # the labels were moved onto each gate's grid: they cover the paint
+        assert inside > 0.8 and outside < 0.05
+    assert "painted  1 (56x56)" in out and "ratio = inside / elsewhere" in out and ok.message.endswith("below 1 less.")
+    # a wrong function prints no real numbers, a function that fails on the real maps is told so
+    ok = exercises.check_alpha_inside_outside(lambda a, r: means(a, r)[::-1], {"painted": PaintedAlpha()}, data)
+    assert not ok and "real alpha" not in capsys.readouterr().out
+    calls = []
+
+    def fails_on_real_maps(alpha, rectangles):
+        calls.append(alpha.shape)
+        if alpha.shape == (56, 56):
+            raise ValueError("boom")
+        return means(alpha, rectangles)
+
+    ok = exercises.check_alpha_inside_outside(fails_on_real_maps, {"painted": PaintedAlpha()}, data)
+    assert ok and "On the real alpha maps your function raised ValueError: boom" in capsys.readouterr().out
 
 
 def test_iou(capsys):
