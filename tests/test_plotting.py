@@ -175,8 +175,18 @@ def test_overlay_attention_colour_range():
     shown = plotting.overlay_attention(ax, image, alpha, 0.3, "a", stretch=True)
     assert shown.get_clim() == pytest.approx((0.4, 0.6)) and shown.get_array().shape == (32, 32)
     assert shown.get_alpha() == 0.3 and ax.get_title() == "a"
-    flat = plotting.overlay_attention(ax, image, np.full((4, 4), 0.5), stretch=True).get_clim()
-    assert flat[1] - flat[0] == pytest.approx(1e-3)  # a constant map still gets a colour range
+    flat = plotting.overlay_attention(ax, image, np.full((4, 4), 1.0), stretch=True).get_clim()
+    assert flat == (0.0, 1.0)  # a constant map (a gate switched off) has nothing to stretch: it stays on 0..1
+    nearly = np.full((4, 4), 1.0, np.float32)
+    nearly[0, 0] = 0.9996
+    assert plotting.overlay_attention(ax, image, nearly, stretch=True).get_clim() == (0.0, 1.0)
+
+
+def colorbar_texts(fig):
+    """The tick labels and the offset text ("+1") of every colour bar of ``fig``, once drawn."""
+    fig.canvas.draw()
+    bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    return [([t.get_text() for t in ax.get_yticklabels()], ax.yaxis.get_offset_text().get_text()) for ax in bars]
 
 
 def test_draw_attention_grid_one_model_and_two(agn):
@@ -203,6 +213,54 @@ def test_draw_attention_grid_one_model_and_two(agn):
     )
 
 
+def test_draw_attention_grid_numbers_inside_and_elsewhere(agn):
+    from agn_lite.attention import alpha_inside_outside, attention_maps
+
+    data = image_data()
+    fig = plotting.draw_attention_grid({"AGN": agn, "B": agn}, data, count=1, stretch=False, numbers=True)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    inside, elsewhere = alpha_inside_outside(attention_maps(agn, data.inputs[0])[1][2], data.truths[0], (224, 224))
+    assert titles[1] == f"AGN\nalpha2, gate 2 (coarse, H/8)\ninside {inside:.2f}, elsewhere {elsewhere:.2f}"
+    assert titles[3].startswith("B\nalpha2") and titles[4].startswith("B\nalpha1")
+
+
+def test_draw_alpha_scales_absolute_and_stretched(agn):
+    from agn_lite.attention import attention_maps
+
+    data = image_data()
+    fig = plotting.draw_alpha_scales(agn, data, index=1)
+    alphas = attention_maps(agn, data.inputs[1])[1]
+    panels = fig.axes[:5]
+    assert len(fig.axes) == 5 + 4  # the image, 4 alpha panels, a colour bar each
+    assert panels[0].get_title() == "image 1 (id 0101) + labels"
+    for ax, gate, stretch in zip(panels[1:], (2, 2, 1, 1), (False, True, False, True)):
+        alpha, shown = alphas[gate], ax.images[0]
+        assert shown.get_array().shape == alpha.shape  # alone, at the gate's own resolution: no image under it
+        assert len(ax.images) == 1 and shown.get_extent() == [-0.5, 223.5, 223.5, -0.5]
+        lo, hi = (alpha.min(), alpha.max()) if stretch else (0.0, 1.0)
+        assert shown.get_clim() == pytest.approx((lo, hi))
+        assert ax.get_title().startswith(f"alpha{gate} ({alpha.shape[1]}x{alpha.shape[0]})")
+        assert ("stretched" in ax.get_title()) == stretch and len(lines_of(ax, plotting.GT_COLOUR)) == 3
+
+
+def test_draw_gate_ablations_rows_columns_and_raw_quality(agn):
+    from agn_lite.attention import attention_maps, gate_mode
+    from agn_lite.maps import decode
+
+    data = image_data()
+    fig = plotting.draw_gate_ablations({"AGN": agn, "again": agn}, data, index=2)
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(panels) == 2 * 4 and panels[4].get_title() == "again: image 2 + labels"
+    for (title, mode), ax in zip(plotting.ABLATION_PANELS, panels[1:4]):
+        with gate_mode(agn, mode, 1, 2):
+            q = decode(*attention_maps(agn, data.inputs[2])[0])[0]
+        assert np.allclose(ax.images[0].get_array(), q)  # the raw map, not clipped
+        assert ax.get_title() == f"{title}\nquality up to {q.max():.2f}" and ax.images[0].get_clim() == (0.0, 1.0)
+    assert not np.allclose(panels[1].images[0].get_array(), panels[2].images[0].get_array())
+    assert agn.gate1.mode == agn.gate2.mode == "attend"
+    assert {ax.images[0].colorbar.extend for ax in panels if ax.images and ax.images[0].colorbar} == {"max"}
+
+
 def test_plot_alpha_histograms(agn):
     axes = plotting.plot_alpha_histograms(agn, image_data())
     assert [ax.get_title() for ax in axes] == [
@@ -215,7 +273,7 @@ def test_plot_alpha_histograms(agn):
 
 
 def test_draw_attention_view_titles_and_ranges():
-    alpha = np.full((28, 28), 0.5)
+    alpha = np.ones((28, 28))  # gate 2 switched off
     quality = np.zeros((224, 224))
     fig = plotting.draw_attention_view(
         np.zeros((224, 224, 3), np.uint8),
@@ -233,11 +291,16 @@ def test_draw_attention_view_titles_and_ranges():
     assert len(fig.axes) == 4 + 3
     assert [ax.get_title() for ax in panels] == [
         "image 3 + labels",
-        "alpha2 (off) over the image",
+        "alpha2 = 1 (gate 2 off)",
         "quality + best grasp (gate 2 off)",
         "quality change vs all gates on",
     ]
     assert panels[3].images[0].get_clim() == (-0.5, 0.5) and len(lines_of(panels[2], plotting.PRED_COLOUR)) == 3
+    # alpha = 1 everywhere is shown as constant: on 0..1, no "+1" offset over the title, no +-0.0004 ticks
+    assert panels[1].images[1].get_clim() == (0.0, 1.0)
+    alpha_bar = colorbar_texts(fig)[0]
+    assert alpha_bar[1] == "" and alpha_bar[0][0] == "0.0" and alpha_bar[0][-1] == "1.0", alpha_bar
+    assert panels[2].images[0].colorbar.extend == "max" and panels[3].images[0].colorbar.extend == "both"
 
 
 # --- notebook 05 --------------------------------------------------------------------------
