@@ -239,8 +239,12 @@ class AttentionExplorer(View):
         self.image = widgets.Dropdown(
             options=options, value=0, description="image", style=LABEL_STYLE, layout=widgets.Layout(width="340px")
         )
-        self.gate = widgets.Dropdown(
-            options=[(v, k) for k, v in GATES.items()], value=1, description="gate shown", style=LABEL_STYLE
+        self.gate = widgets.Dropdown(  # as wide as the image's: "gate 2 (coarse, H/8)" fits, uncut
+            options=[(v, k) for k, v in GATES.items()],
+            value=1,
+            description="gate shown",
+            style=LABEL_STYLE,
+            layout=widgets.Layout(width="340px"),
         )
         self.opacity = _slider(widgets.FloatSlider, "overlay opacity", 0.6, 0.0, 1.0, 0.1, readout_format=".1f")
         self.gate1_off = widgets.Checkbox(value=False, description="switch gate 1 off (alpha1 := 1)", indent=False)
@@ -302,7 +306,12 @@ class AttentionExplorer(View):
             )
         if self.grasp is not None:
             best = max(match_table(self.grasp, truths)[0], default=0.0)
-            text += f"<br>Best grasp: quality {self.grasp.quality:.2f}, IoU with the closest label {best:.2f}."
+            raw = (
+                " (above 1: the network's raw output, a regression nothing bounds; the map's colours stop at 1)"
+                if self.grasp.quality > 1
+                else ""
+            )
+            text += f"<br>Best grasp: quality {self.grasp.quality:.2f}{raw}, IoU with the closest label {best:.2f}."
         self.info.value = text
         return plotting.draw_attention_view(
             picture, truths, self.alpha, self.maps[0], change_q, self.grasp, index, gate, off, opacity, stretch

@@ -142,7 +142,8 @@ def test_attention_explorer_gates_and_controls(painted):
     assert "switched off" in view.info.value and "the quality map changed by up to" in view.info.value
     assert np.allclose(view.reference_maps[0], reference)
     assert model.gate1.enabled and model.gate2.enabled  # the view leaves the model as it found it
-    assert "(off)" in view.figure.axes[1].get_title()
+    assert view.figure.axes[1].get_title() == "alpha1 = 1 (gate 1 off)"
+    assert view.figure.axes[1].images[1].get_clim() == (0.0, 1.0)  # constant: not stretched to +-0.0005
 
     view.gate.value = 2
     assert view.alpha is view.alphas[2]
@@ -169,6 +170,21 @@ def test_attention_explorer_stretch(painted):
     assert stretched == pytest.approx((view.alpha.min(), view.alpha.max()), abs=1e-3)
     view.stretch.value = False
     assert view.figure.axes[1].images[1].get_clim() == (0.0, 1.0) != stretched
+
+
+def test_attention_explorer_gate_labels_fit_and_raw_quality_is_explained(painted, monkeypatch):
+    torch.manual_seed(0)
+    model = AGN()
+    view = interactive.attention_explorer(model, lesson_data.collect({"AGN": model}, painted, indices=[0]))
+    # the widest gate label fits the dropdown's select (its width minus the 150 px description)
+    assert view.gate.layout.width == view.image.layout.width == "340px"
+    raw = Grasp(100, 100, 0.0, 40, 20, quality=1.36)
+    monkeypatch.setattr(interactive, "detect_grasps", lambda *maps: [raw])
+    view.opacity.value = 0.5
+    assert "quality 1.36 (above 1: the network's raw output, a regression nothing bounds" in view.info.value
+    monkeypatch.setattr(interactive, "detect_grasps", lambda *maps: [Grasp(100, 100, 0.0, 40, 20, quality=0.8)])
+    view.opacity.value = 0.4
+    assert "quality 0.80, IoU" in view.info.value
 
 
 def test_attention_explorer_refuses_a_model_without_gates(painted):
