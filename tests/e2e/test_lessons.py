@@ -6,13 +6,16 @@ What a student does, checked end to end on temporary copies of ``notebooks/``:
   raising it changes the threshold and the **accuracy** in the text under the
   sliders (never upwards: raising J can only lower accuracy) and redraws the
   figure; no error anywhere (cells, widget callbacks, kernel log).
-* ``04_attention_maps.ipynb``: Run All Cells; the attention explorer shows its
-  figure as an ``<img>``; the opacity slider and the "switch gate 1 off" box
-  redraw it and update its text; no error anywhere.
+* ``04_attention_maps.ipynb``: Run All Cells; the AGN vs alpha-supervised AGN
+  comparison figure appears; a hint opens on click (a ``<details>`` summary is
+  clicked and its text becomes visible); the attention explorer shows one figure,
+  live, under its controls (no static copy), its gate dropdown's labels uncut; the
+  opacity slider and the "switch gate 1 off" box redraw it and update its text; no
+  error anywhere.
 
 A failed test leaves a screenshot in ``test-artifacts/e2e/<test>/`` (``--screenshot on``:
 every test). The kernel runs with ``AGN_LITE_QUICK=1`` (set by the harness) and the
-shipped weights ``agn_lite/weights/{agn,fcn}_rgb.pt``.
+shipped weights ``agn_lite/weights/{agn,fcn,agn_att}_rgb.pt``.
 """
 
 from __future__ import annotations
@@ -41,7 +44,9 @@ from agn_lite.synthetic import ensure_dataset
 
 pytestmark = pytest.mark.e2e
 
-WEIGHTS = [REPO_ROOT / "agn_lite" / "weights" / f"{m}_rgb.pt" for m in ("agn", "fcn")]
+NOTEBOOK = ".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook"  # the notebook tab on show
+
+WEIGHTS = [REPO_ROOT / "agn_lite" / "weights" / f"{m}_rgb.pt" for m in ("agn", "fcn", "agn_att")]
 
 # "AGN accuracy 87.5% (7 of 8 images)  |  FCN accuracy ..." then "... IoU > 0.25 and angle within 30 deg ..."
 ACCURACY = re.compile(r"(\S+) accuracy (\d+(?:\.\d+)?)% \((\d+) of (\d+) images\)")
@@ -73,6 +78,28 @@ def _truncated_labels(page) -> list[str]:
                    '.jp-NotebookPanel:not(.lm-mod-hidden) .jupyter-widgets label.widget-label'))
                .filter(l => l.offsetParent !== null && l.scrollWidth > l.clientWidth + 1)
                .map(l => `${l.textContent.trim()} (${l.scrollWidth} px in ${l.clientWidth} px)`)"""
+    )
+
+
+def _cut_dropdown_options(page) -> list[str]:
+    """Dropdown options whose text is wider than the visible ``<select>`` leaves for it
+    (its width less its padding, which holds the arrow): shown cut off when chosen."""
+    return page.evaluate(
+        """() => {
+             const ctx = document.createElement('canvas').getContext('2d');
+             return Array.from(document.querySelectorAll(
+                 '.jp-NotebookPanel:not(.lm-mod-hidden) .jupyter-widgets.widget-dropdown select'))
+               .filter(s => s.offsetParent !== null)
+               .flatMap(s => {
+                 const style = getComputedStyle(s);
+                 ctx.font = `${style.fontWeight} ${style.fontSize} ${style.fontFamily}`;
+                 const room = s.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight);
+                 return Array.from(s.options)
+                   .map(o => [o.text, Math.ceil(ctx.measureText(o.text).width)])
+                   .filter(([, width]) => width > room)
+                   .map(([text, width]) => `${text} (${width} px in ${room} px)`);
+               });
+           }"""
     )
 
 
@@ -166,15 +193,40 @@ def test_05_evaluation_jaccard_slider_changes_accuracy(page, jupyter_lab):
     _assert_clean(page, lab, log_start)
 
 
+def _cell_figure(cell):
+    """The one figure (``<img>``) a cell drew, once it has loaded."""
+    img = cell_outputs(cell).locator("img")
+    expect(img).to_have_count(1, timeout=30_000)
+    expect(img).to_be_visible()
+    assert img.evaluate("el => el.complete && el.naturalWidth") > 200, "figure <img> did not load"
+    return img
+
+
 def test_04_attention_maps_view_shows_and_redraws(page, jupyter_lab):
     lab = jupyter_lab
     log_start = lab.log_offset()
     open_and_run(page, lab, "notebooks/04_attention_maps.ipynb")
 
+    # the paper-faithful AGN next to the alpha-supervised one: one figure
+    comparison = find_cell(page, "plotting.draw_attention_grid(MODELS")
+    comparison.scroll_into_view_if_needed()
+    _cell_figure(comparison)
+
+    # a hint stays closed until its summary is clicked, then its text shows
+    hint = page.locator(f"{NOTEBOOK} .jp-MarkdownOutput details").filter(has=page.locator("summary", has_text="Hint 1"))
+    assert hint.count() >= 3, f"{hint.count()} 'Hint 1' <details> in the rendered markdown (one per exercise)"
+    hint = hint.first
+    body = hint.get_by_text("Build one boolean mask")
+    expect(body).to_be_hidden()
+    hint.locator("summary").click()
+    expect(body).to_be_visible()
+    assert hint.evaluate("el => el.open")
+
     cell = find_cell(page, "interactive.attention_explorer(")
-    outputs = cell_outputs(cell)
-    expect(outputs.locator("img").first).to_be_visible()  # the static copy
     img = _widget_image(cell)  # the live view's attention figure
+    expect(cell_outputs(cell).locator("img")).to_have_count(1)  # under its controls, no static copy beside it
+    expect(cell_outputs(cell).locator(".widget-dropdown")).to_have_count(2)
+    assert not _cut_dropdown_options(page), f"dropdown labels cut off: {_cut_dropdown_options(page)}"
     src0 = img.get_attribute("src")
     info = widget_with_text(page, re.compile(r"alpha1 \(56x56\): mean \d"))  # gate 1 works at H/4
     expect(info).to_be_visible()
