@@ -185,8 +185,8 @@ def shipped_results() -> dict:
 
     ``weights/reproduce_results.json``: per run (``runs["agn_seed1"]`` ...) its model,
     seed and accuracy per crop and Jaccard threshold; ``summary[model][crop][J]`` the
-    spread over seeds (:func:`agn_lite.evaluate.spread`); ``agn_vs_fcn`` the verdicts of
-    :func:`agn_lite.evaluate.compare_runs`. The shipped checkpoints are its seed-0 runs.
+    spread over seeds (:func:`agn_lite.over_seeds.spread`); ``agn_vs_fcn`` the verdicts of
+    :func:`agn_lite.over_seeds.compare_runs`. The shipped checkpoints are its seed-0 runs.
     """
     return json.loads((WEIGHTS_DIR / "reproduce_results.json").read_text())
 

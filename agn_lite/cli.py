@@ -25,7 +25,8 @@ from .data import CROPS, GraspDataset
 from .device import resolve_device
 from .doctor import doctor
 from .errors import InputError
-from .evaluate import evaluate_model, summarise_runs
+from .evaluate import evaluate_model
+from .over_seeds import summarise_runs
 from .inference import GraspDetector
 from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
 from .plotting import depth_to_rgb, draw_grasps

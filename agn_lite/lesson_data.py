@@ -28,12 +28,13 @@ import numpy as np
 import torch
 
 from .attention import alpha_inside_outside, attention_maps, gate_mode
-from .checkpoint import WEIGHTS_DIR
+from .checkpoint import WEIGHTS_DIR, load_history, load_model
 from .data import GraspDataset, crop_transform, warp_crop
 from .evaluate import evaluate_model
 from .grasp import GraspRectangle, as_rectangle
 from .inference import grasps_from_output, predict_maps
 from .metrics import best_iou, match_table
+from .over_seeds import spread
 from .plotting import depth_to_rgb
 from .synthetic import ensure_dataset
 from .train import held_out_samples
@@ -201,12 +202,10 @@ def explain(grasps, truths, jaccard: float = 0.25, angle_tol_deg: float = 30.0) 
 def seed_table(accuracies: dict) -> tuple[list, list]:
     """``(header, rows)`` of the per-seed table: each model, its accuracy per seed, mean ± sd and min–max.
 
-    ``accuracies`` is :func:`agn_lite.evaluate.per_seed`'s ``{label: {seed: accuracy %}}``
-    (every model with the same seeds); the spread is :func:`agn_lite.evaluate.spread`.
+    ``accuracies`` is :func:`agn_lite.over_seeds.per_seed`'s ``{label: {seed: accuracy %}}``
+    (every model with the same seeds); the spread is :func:`agn_lite.over_seeds.spread`.
     For :func:`agn_lite.interactive.format_table`. Notebook 03.
     """
-    from .evaluate import spread
-
     seeds = list(next(iter(accuracies.values())))
     header = ["model", *(f"seed {s}" for s in seeds), "mean ± sd", "min–max"]
     rows = []
@@ -229,9 +228,6 @@ def score_runs(checkpoints: dict, jaccards=("0.25", "0.35"), data=None) -> tuple
     those images (the same ``split_seed`` and data: they do, whatever their ``seed``).
     Notebook 03.
     """
-    from .checkpoint import load_history, load_model
-    from .evaluate import evaluate_model
-
     header = [
         "model",
         "trained (batches)",

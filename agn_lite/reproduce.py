@@ -45,7 +45,8 @@ from .checkpoint import load_model, read_checkpoint, write_json  # noqa: E402
 from .data import CROPS, GraspDataset  # noqa: E402
 from .device import resolve_device, use_threads  # noqa: E402
 from .errors import InputError  # noqa: E402
-from .evaluate import compare_runs, evaluate_model, summarise_runs  # noqa: E402
+from .evaluate import evaluate_model  # noqa: E402
+from .over_seeds import compare_runs, summarise_runs  # noqa: E402
 from .lesson_data import collect  # noqa: E402
 from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa: E402
 from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402

@@ -45,7 +45,7 @@ def test_unfinished_answers_give_a_hint_not_an_error(capsys, checker, answer):
     if checker in (exercises.check_gate_parameters, exercises.check_iou) and answer is unfinished:
         answer = None  # these take a number
     ok, out = verdict(capsys, checker, answer)
-    assert not ok and isinstance(ok, exercises.Verdict)
+    assert not ok and isinstance(ok, selfcheck.Verdict)
     assert "Not done yet" in out and "Hint:" in out
     assert "Correct!" not in out
 
@@ -266,7 +266,7 @@ def test_iou(capsys):
 
 
 def test_is_correct_checker_agrees_with_the_metric(capsys):
-    for _, (pred, truths, jaccard, tol), expected in exercises._metric_cases():
+    for _, (pred, truths, jaccard, tol), expected in exercises.metric._metric_cases():
         assert is_correct(pred, truths, jaccard, tol) == expected
     assert verdict(capsys, exercises.check_is_correct, lambda p, t, j, a: is_correct(p, t, j, a))[0]
     ok, out = verdict(capsys, exercises.check_is_correct, lambda p, t, j, a: is_correct(p, t, j - 1e-9, a) or False)

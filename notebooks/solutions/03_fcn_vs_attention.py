@@ -24,7 +24,7 @@ def attention_coefficients(f, g, gate):
 #   4 points is 2 of the 50 test images (one image = 100 / 50 = 2 points). In the shipped
 #   reproduce run the same AGN recipe scored 82, 64 and 68% with seeds 0, 1, 2 (sd 9.5 points):
 #   seeds 1 and 2 alone are 4 points apart with nothing changed but the seed. The kit's rule
-#   (evaluate.compare_runs) calls a gap beyond the spread only when every run of one model beats
+#   (over_seeds.compare_runs) calls a gap beyond the spread only when every run of one model beats
 #   every run of the other; at J > 0.25 AGN (64-82) and FCN (72-74) overlap.
 GAP_IS_EVIDENCE = False
 
@@ -36,7 +36,7 @@ GAP_IS_EVIDENCE = False
 # seed 0 (14 points, FCN ahead) or seed 1 (none). One run per model is not evidence either way.
 # To claim that attention helps you need several seeds of each network at the full budget
 # (`python -m agn_lite reproduce` trains three) and a gap beyond the spread: every AGN seed above
-# every FCN seed (evaluate.compare_runs). On this set that holds only at J > 0.45.
+# every FCN seed (over_seeds.compare_runs). On this set that holds only at J > 0.45.
 
 if __name__ == "__main__":
     exercises.check_gate_parameters(GATE2_PARAMETERS)

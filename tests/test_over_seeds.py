@@ -2,7 +2,7 @@
 
 import pytest
 
-from agn_lite.evaluate import compare_runs, spread, summarise_runs
+from agn_lite.over_seeds import compare_runs, per_seed, spread, summarise_runs
 
 
 def result(*accuracies):
@@ -38,8 +38,6 @@ def test_a_gap_inside_the_spread_is_called_noise():
 
 def test_per_seed_agrees_with_the_shipped_summary():
     from agn_lite.checkpoint import shipped_results
-    from agn_lite.evaluate import per_seed
-
     results = shipped_results()
     table = per_seed(results)
     assert list(table) == ["FCN", "AGN", "AGN+att"] and all(list(seeds) == [0, 1, 2] for seeds in table.values())
@@ -53,8 +51,6 @@ def test_per_seed_agrees_with_the_shipped_summary():
 
 
 def test_per_seed_by_hand():
-    from agn_lite.evaluate import per_seed
-
     def run(model, seed, accuracy):
         return {"model": model, "seed": seed, "accuracy": {"gt_centre": {"accuracy": {"0.25": accuracy}}}}
 

@@ -1,0 +1,70 @@
+"""Results over several runs (seeds, folds): the spread, summaries, and comparisons that call a gap inside it noise.
+
+Pure numpy (no torch), so lessons and reports can use it on recorded results. With 50
+test images one image is 2 points, and one seed can move an accuracy by 10 or more:
+one run is not a result (notebook 03, ``reproduce``, ``evaluate`` with several checkpoints).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def spread(values) -> dict:
+    """Mean, standard deviation (n - 1), min and max of a few numbers, e.g. one accuracy over seeds."""
+    values = np.asarray(list(values), float)
+    return {"n": len(values), "mean": float(values.mean()), "sd": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+            "min": float(values.min()), "max": float(values.max())}
+
+
+def summarise_runs(results: list[dict]) -> dict:
+    """Accuracy in % over several runs (e.g. seeds), per Jaccard threshold: ``{"0.25": spread(...), ...}``.
+
+    ``results`` are :func:`agn_lite.evaluate.evaluate_model` results (or summaries with an ``accuracy``
+    dict), e.g. seeds on one test split, or k folds each on its own.
+    """
+    return {j: spread(100 * r["accuracy"][j] for r in results) for j in results[0]["accuracy"]}
+
+
+def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
+    """One sentence comparing two :func:`summarise_runs` summaries at each threshold, honestly.
+
+    A difference counts as *beyond the spread* only when every run of one model beats
+    every run of the other (min of one above max of the other); anything less is noise
+    at this number of runs.
+    """
+    parts = []
+    for j in a:
+        sa, sb = a[j], b[j]
+        if sa["min"] > sb["max"]:
+            verdict = f"{name_a} better, beyond the spread"
+        elif sb["min"] > sa["max"]:
+            verdict = f"{name_b} better, beyond the spread"
+        else:
+            verdict = "within the spread (no evidence either way)"
+        parts.append(f"J {j}: {sa['mean']:.1f} vs {sb['mean']:.1f}, {verdict}")
+    n = min(s["n"] for s in (*a.values(), *b.values()))
+    return f"{name_a} vs {name_b} over {n} run(s) each — " + "; ".join(parts) + "."
+
+
+#: How the runs of a ``reproduce`` results.json are named in the lessons' tables and figures.
+RUN_LABELS = {"fcn": "FCN", "agn": "AGN", "agn+att": "AGN+att", "ggcnn": "GG-CNN"}
+
+
+def per_seed(results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_centre", jaccard: str = "0.25") -> dict:
+    """Accuracy in % of every seed of each model in a ``reproduce`` results.json, at one crop and threshold.
+
+    Returns ``{label: {seed: accuracy}}``, e.g. ``{"FCN": {0: 74.0, 1: 74.0, 2: 72.0}, ...}``,
+    the labels of :data:`RUN_LABELS`, seeds in order. ``results`` is what
+    :func:`agn_lite.checkpoint.shipped_results` returns. Notebook 03 (one run is not a result).
+    """
+    table = {}
+    for model in models:
+        runs = [r for key, r in results["runs"].items() if key.rsplit("_seed", 1)[0] == model]
+        if not runs:
+            raise KeyError(f"no runs of {model!r} in these results (runs: {', '.join(results['runs'])})")
+        runs.sort(key=lambda r: r["seed"])
+        table[RUN_LABELS.get(model, model)] = {
+            r["seed"]: round(100 * r["accuracy"][crop]["accuracy"][jaccard], 6) for r in runs
+        }
+    return table
