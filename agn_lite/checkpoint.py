@@ -128,8 +128,10 @@ def read_checkpoint(path, map_location="cpu") -> dict:
     if problem:
         raise InputError(f"'{path}' is not a checkpoint of this kit: {problem}")
     if not all(torch.isfinite(v).all() for v in payload["state_dict"].values() if v.is_floating_point()):
-        raise InputError(f"'{path}' holds non-finite weights (NaN or inf): its training diverged; "
-                         f"use an earlier checkpoint, or train again with a lower --lr")
+        raise InputError(
+            f"'{path}' holds non-finite weights (NaN or inf): its training diverged; "
+            f"use an earlier checkpoint, or train again with a lower --lr"
+        )
     return payload
 
 
@@ -143,8 +145,10 @@ def load_model(path, model: str | None = None, input: str | None = None, map_loc
     config = payload["config"]
     for key, expected in (("model", model), ("input", input)):
         if expected is not None and config.get(key) != expected:
-            raise InputError(f"'{path}' holds a {config.get('model')} model for {config.get('input')} input, "
-                             f"but {key} {expected!r} was expected")
+            raise InputError(
+                f"'{path}' holds a {config.get('model')} model for {config.get('input')} input, "
+                f"but {key} {expected!r} was expected"
+            )
     net = build_model(config["model"], config["input"])
     load_weights(net, payload, path)
     return net.to(map_location).eval(), config
@@ -161,8 +165,9 @@ def load_weights(net: torch.nn.Module, payload: dict, path) -> None:
     summary = "; ".join(f"{len(keys)} {label}, e.g. {keys[0]}" for label, keys in differences.items() if keys)
     if summary:
         config = payload["config"]
-        raise InputError(f"'{path}': its weights do not fit a {config['model']} model for {config['input']} "
-                         f"input ({summary})")
+        raise InputError(
+            f"'{path}': its weights do not fit a {config['model']} model for {config['input']} input ({summary})"
+        )
     net.load_state_dict(found)
 
 
@@ -175,8 +180,10 @@ def pretrained_path(model: str = "agn", input: str = "rgb") -> Path:
     path = WEIGHTS_DIR / f"{model}_{input}.pt"
     if not path.is_file():
         shipped = ", ".join(sorted(p.stem for p in WEIGHTS_DIR.glob("*.pt"))) or "none"
-        raise InputError(f"no shipped checkpoint for model={model!r}, input={input!r} "
-                         f"(shipped: {shipped}); train one with 'python -m agn_lite train'")
+        raise InputError(
+            f"no shipped checkpoint for model={model!r}, input={input!r} "
+            f"(shipped: {shipped}); train one with 'python -m agn_lite train'"
+        )
     return path
 
 

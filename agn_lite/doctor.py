@@ -10,8 +10,19 @@ from __future__ import annotations
 import importlib.metadata
 import sys
 
-PACKAGES = ("agn-lite", "ipywidgets", "jupyterlab_widgets", "widgetsnbextension", "jupyterlab", "ipykernel",
-            "torch", "numpy", "opencv-python-headless", "matplotlib", "shapely")
+PACKAGES = (
+    "agn-lite",
+    "ipywidgets",
+    "jupyterlab_widgets",
+    "widgetsnbextension",
+    "jupyterlab",
+    "ipykernel",
+    "torch",
+    "numpy",
+    "opencv-python-headless",
+    "matplotlib",
+    "shapely",
+)
 
 ADVICE = """\
 If sliders do not appear ("Error displaying widget: model not found", or nothing at all):
@@ -38,8 +49,11 @@ def versions() -> dict[str, str]:
 
 def problems(found: dict[str, str]) -> list[str]:
     """Known-bad combinations in ``found`` (as returned by :func:`versions`)."""
-    issues = [f"{name} is not installed" for name in ("ipywidgets", "jupyterlab_widgets", "torch")
-              if found.get(name) == "missing"]
+    issues = [
+        f"{name} is not installed"
+        for name in ("ipywidgets", "jupyterlab_widgets", "torch")
+        if found.get(name) == "missing"
+    ]
     widgets, lab_widgets = found.get("ipywidgets", "missing"), found.get("jupyterlab_widgets", "missing")
     if "missing" not in (widgets, lab_widgets) and widgets.split(".")[0] == "8" and lab_widgets.split(".")[0] != "3":
         issues.append(f"ipywidgets {widgets} needs jupyterlab_widgets 3.x, found {lab_widgets}")
@@ -55,8 +69,10 @@ def doctor() -> bool:
     try:
         import torch
 
-        print(f"torch device: {'cuda (' + torch.cuda.get_device_name() + ')' if torch.cuda.is_available() else 'cpu'}"
-              f", {torch.get_num_threads()} threads")
+        print(
+            f"torch device: {'cuda (' + torch.cuda.get_device_name() + ')' if torch.cuda.is_available() else 'cpu'}"
+            f", {torch.get_num_threads()} threads"
+        )
     except ImportError:
         pass
     issues = problems(found)

@@ -12,8 +12,14 @@ from .loss import grasp_loss
 from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, best_iou, point_correct
 
 
-def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCARDS, angle_tol_deg: float = ANGLE_TOLERANCE_DEG,
-                   top_n: int = 1, batch_size: int = 16) -> dict:
+def evaluate_model(
+    model: torch.nn.Module,
+    dataset: GraspDataset,
+    jaccards=JACCARDS,
+    angle_tol_deg: float = ANGLE_TOLERANCE_DEG,
+    top_n: int = 1,
+    batch_size: int = 16,
+) -> dict:
     """Rectangle-metric accuracy of ``model`` on every image of ``dataset`` (never augmented).
 
     Returns a dict with ``n_images``, ``accuracy`` (``{"0.25": ...}`` per Jaccard
@@ -24,8 +30,9 @@ def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCA
     if dataset.augmentation is not None:
         raise ValueError("evaluation must not use an augmented dataset")
     model.eval()
-    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0,
-                                         collate_fn=GraspDataset.collate)
+    loader = torch.utils.data.DataLoader(
+        dataset, batch_size=batch_size, shuffle=False, num_workers=0, collate_fn=GraspDataset.collate
+    )
     images, losses = [], []
     for inputs, targets, corners in loader:
         outputs = predict_maps(model, inputs)
@@ -34,14 +41,17 @@ def evaluate_model(model: torch.nn.Module, dataset: GraspDataset, jaccards=JACCA
             truth = [GraspRectangle(c) for c in rect_corners.numpy()]
             grasps = grasps_from_output(output, n=top_n)
             best = best_iou(grasps, truth, angle_tol_deg)  # correct at J exactly when best > J
-            images.append({
-                "id": dataset.samples[len(images)].id,
-                "grasp": None if not grasps else [round(v, 2) for v in (grasps[0].x, grasps[0].y,
-                                                                       grasps[0].angle, grasps[0].width)],
-                "best_iou": best,
-                "correct": {f"{j:.2f}": best > j for j in jaccards},
-                "point_correct": point_correct(grasps, truth) if grasps else False,
-            })
+            images.append(
+                {
+                    "id": dataset.samples[len(images)].id,
+                    "grasp": None
+                    if not grasps
+                    else [round(v, 2) for v in (grasps[0].x, grasps[0].y, grasps[0].angle, grasps[0].width)],
+                    "best_iou": best,
+                    "correct": {f"{j:.2f}": best > j for j in jaccards},
+                    "point_correct": point_correct(grasps, truth) if grasps else False,
+                }
+            )
     n = len(images)
     return {
         "n_images": n,

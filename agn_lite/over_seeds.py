@@ -13,8 +13,13 @@ import numpy as np
 def spread(values) -> dict:
     """Mean, standard deviation (n - 1), min and max of a few numbers, e.g. one accuracy over seeds."""
     values = np.asarray(list(values), float)
-    return {"n": len(values), "mean": float(values.mean()), "sd": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
-            "min": float(values.min()), "max": float(values.max())}
+    return {
+        "n": len(values),
+        "mean": float(values.mean()),
+        "sd": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+        "min": float(values.min()),
+        "max": float(values.max()),
+    }
 
 
 def summarise_runs(results: list[dict]) -> dict:

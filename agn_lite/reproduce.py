@@ -46,8 +46,8 @@ from .data import CROPS, GraspDataset  # noqa: E402
 from .device import resolve_device, use_threads  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .evaluate import evaluate_model  # noqa: E402
-from .over_seeds import compare_runs, summarise_runs  # noqa: E402
 from .lesson_data import collect  # noqa: E402
+from .over_seeds import compare_runs, summarise_runs  # noqa: E402
 from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa: E402
 from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
 from .train import TrainConfig, train  # noqa: E402
@@ -62,10 +62,25 @@ MODELS = {
 LABELS = {"fcn": "FCN", "agn": "AGN", "agn+att": "AGN+att (kit extension)", "ggcnn": "GG-CNN"}
 # Full: the training defaults for FCN and AGN. Quick: a ~2-minute smoke test, not a result.
 BUDGETS = {
-    "full": dict(seeds=(0, 1, 2), ggcnn_seeds=(0,), ggcnn_batches_per_epoch=10, bench_runs=200, train_steps=60,
-                 ceiling_resamples=20),
-    "quick": dict(seeds=(0, 1), ggcnn_seeds=(0,), ggcnn_batches_per_epoch=2, bench_runs=30, train_steps=10,
-                  ceiling_resamples=2, epochs=3, batches_per_epoch=5, max_images=60),
+    "full": dict(
+        seeds=(0, 1, 2),
+        ggcnn_seeds=(0,),
+        ggcnn_batches_per_epoch=10,
+        bench_runs=200,
+        train_steps=60,
+        ceiling_resamples=20,
+    ),
+    "quick": dict(
+        seeds=(0, 1),
+        ggcnn_seeds=(0,),
+        ggcnn_batches_per_epoch=2,
+        bench_runs=30,
+        train_steps=10,
+        ceiling_resamples=2,
+        epochs=3,
+        batches_per_epoch=5,
+        max_images=60,
+    ),
 }
 _RUN_SETTINGS = ("seeds", "ggcnn_seeds", "ggcnn_batches_per_epoch", "bench_runs", "train_steps", "ceiling_resamples")
 
@@ -92,8 +107,10 @@ def _state(config: TrainConfig, run_dir: Path) -> tuple[str, int]:
     payload = read_checkpoint(last)
     changed = [k for k, v in vars(config).items() if k != "extra" and payload["config"].get(k) != v]
     if changed:
-        raise InputError(f"'{run_dir}' holds a run with other settings ({', '.join(changed)}): "
-                         f"use another --out, or delete that folder to retrain it")
+        raise InputError(
+            f"'{run_dir}' holds a run with other settings ({', '.join(changed)}): "
+            f"use another --out, or delete that folder to retrain it"
+        )
     return ("done" if payload["epoch"] >= config.epochs else "resume"), payload["epoch"]
 
 
@@ -103,8 +120,15 @@ def _train_job(config: TrainConfig, run_dir: str, device: str, state: str, threa
         use_threads(threads)
     name = Path(run_dir).name
     on_epoch = (lambda record: events.put(name)) if events is not None else None
-    train(config, run_dir, device=device, resume=state == "resume", overwrite=state == "new", progress=False,
-          on_epoch=on_epoch)
+    train(
+        config,
+        run_dir,
+        device=device,
+        resume=state == "resume",
+        overwrite=state == "new",
+        progress=False,
+        on_epoch=on_epoch,
+    )
     return name
 
 
@@ -118,8 +142,10 @@ def _train_all(jobs: dict, out_dir: Path, device: str) -> None:
             continue
         todo[name] = (config, state)
         epochs_left += config.epochs - done
-        print(f"{name}: {'resuming' if state == 'resume' else 'training'} "
-              f"({config.epochs} epochs x {config.batches_per_epoch} batches)")
+        print(
+            f"{name}: {'resuming' if state == 'resume' else 'training'} "
+            f"({config.epochs} epochs x {config.batches_per_epoch} batches)"
+        )
     if not todo:
         return
     cores = os.cpu_count() or 1
@@ -134,8 +160,10 @@ def _train_all(jobs: dict, out_dir: Path, device: str) -> None:
     context = multiprocessing.get_context("spawn")
     with context.Manager() as manager, concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
         events = manager.Queue()
-        futures = [pool.submit(_train_job, config, str(out_dir / name), device, state, max(1, cores // workers),
-                               events) for name, (config, state) in todo.items()]
+        futures = [
+            pool.submit(_train_job, config, str(out_dir / name), device, state, max(1, cores // workers), events)
+            for name, (config, state) in todo.items()
+        ]
         pending = set(futures)
         while pending:
             done, pending = concurrent.futures.wait(pending, timeout=0.5)
@@ -167,8 +195,12 @@ def _evaluate_runs(jobs: dict, out_dir: Path) -> dict:
         if key not in datasets:  # so its images are read once
             datasets[key] = {crop: GraspDataset(test, config.output_size, config.input, crop) for crop in CROPS}
         sets = datasets[key]
-        run = {"model": config.model, "seed": config.seed, "attention_loss": config.attention_loss,
-               "accuracy": {crop: evaluate_model(model, sets[crop]) for crop in CROPS}}
+        run = {
+            "model": config.model,
+            "seed": config.seed,
+            "attention_loss": config.attention_loss,
+            "accuracy": {crop: evaluate_model(model, sets[crop]) for crop in CROPS},
+        }
         if config.model == "agn":
             run["alpha"] = alpha_statistics(model, sets["gt_centre"])
             for mode in ("mean", "ones"):
@@ -195,8 +227,13 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     _train_all(jobs, out_dir, device)
     histories = {name: json.loads(read_checkpoint(out_dir / name / "last.pt")["history"]) for name in jobs}
     runs = _evaluate_runs(jobs, out_dir)
-    summary = {model: {crop: summarise_runs([r["accuracy"][crop] for n, r in runs.items() if _model_of(n) == model])
-                       for crop in CROPS} for model in MODELS}
+    summary = {
+        model: {
+            crop: summarise_runs([r["accuracy"][crop] for n, r in runs.items() if _model_of(n) == model])
+            for crop in CROPS
+        }
+        for model in MODELS
+    }
     comparison = {crop: compare_runs("AGN", summary["agn"][crop], "FCN", summary["fcn"][crop]) for crop in CROPS}
     print("measuring speed (inference, then training)")
     speed = benchmark(device=device, runs=budget["bench_runs"], warmup=max(1, budget["bench_runs"] // 10))
@@ -204,17 +241,31 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     _figures(out_dir, histories, jobs)
     first = histories[next(iter(jobs))]
     marker = read_marker(Path(data_dir))  # the kit's synthetic set: how high can any model get on its labels?
-    ceiling = None if marker is None else label_ceiling(
-        [int(s.id) - FIRST_ID for s in next(iter(jobs.values())).splits()[2]], seed=marker["seed"],
-        resamples=budget["ceiling_resamples"])
+    ceiling = (
+        None
+        if marker is None
+        else label_ceiling(
+            [int(s.id) - FIRST_ID for s in next(iter(jobs.values())).splits()[2]],
+            seed=marker["seed"],
+            resamples=budget["ceiling_resamples"],
+        )
+    )
     results = {
-        "data": data_dir, "quick": quick, "budget": {k: list(v) if isinstance(v, tuple) else v
-                                                     for k, v in budget.items()},
-        "split": {"description": first["config"]["split_description"], "n_train": first["n_train"],
-                  "n_val": first["n_val"], "n_test": first["n_test"]},
+        "data": data_dir,
+        "quick": quick,
+        "budget": {k: list(v) if isinstance(v, tuple) else v for k, v in budget.items()},
+        "split": {
+            "description": first["config"]["split_description"],
+            "n_train": first["n_train"],
+            "n_val": first["n_val"],
+            "n_test": first["n_test"],
+        },
         "configs": {name: vars(config) for name, config in jobs.items()},
         "runs": _without_images(runs),
-        "summary": summary, "agn_vs_fcn": comparison, "speed": speed, "training_speed": train_speed,
+        "summary": summary,
+        "agn_vs_fcn": comparison,
+        "speed": speed,
+        "training_speed": train_speed,
         "label_ceiling": None if ceiling is None else {"lower": 100 * ceiling[0], "upper": 100 * ceiling[1]},
     }
     write_json(out_dir / "results.json", results)
@@ -263,14 +314,18 @@ def _pct(x) -> str:
 def _report(results: dict) -> str:
     cols = paper.JACCARDS
     budget, split, summary, runs = results["budget"], results["split"], results["summary"], results["runs"]
-    config = results["configs"]["agn_seed0"] if "agn_seed0" in results["configs"] else next(
-        iter(results["configs"].values()))
+    config = (
+        results["configs"]["agn_seed0"]
+        if "agn_seed0" in results["configs"]
+        else next(iter(results["configs"].values()))
+    )
     n_test = split["n_test"]
     head = "| method | source | " + " | ".join(f"J > {j:.2f}" for j in cols) + " |"
     rule = "|" + "---|" * (len(cols) + 2)
     seeds = ", ".join(str(s) for s in budget["seeds"])
     lines = [
-        "# AGN-lite reproduction report", "",
+        "# AGN-lite reproduction report",
+        "",
         f"Data: `{results['data']}`. {split['description']} split: {split['n_train']} training, "
         f"{split['n_val']} validation (model selection), {n_test} test images (reported below, never used for "
         f"selection); one test image is {100 / max(n_test, 1):.1f} percentage points.",
@@ -283,70 +338,115 @@ def _report(results: dict) -> str:
         + (" **QUICK MODE: a smoke test, not a result.**" if results["quick"] else ""),
         "Rectangle metric: top-1 grasp, angle within 30 deg and IoU strictly above the threshold.",
         "Measured cells: mean ± standard deviation over the seeds, (min–max) in brackets.",
-        "", "**Paper** rows are copied from the paper (Cornell, image-wise). **Measured** rows were measured "
-        "here by this run on the data above; they are not comparable to the paper's dataset.", "",
-        "## Table I: accuracy (%) at each Jaccard threshold", "", head, rule,
+        "",
+        "**Paper** rows are copied from the paper (Cornell, image-wise). **Measured** rows were measured "
+        "here by this run on the data above; they are not comparable to the paper's dataset.",
+        "",
+        "## Table I: accuracy (%) at each Jaccard threshold",
+        "",
+        head,
+        rule,
     ]
     for method, row in paper.TABLE_I.items():
         lines.append(f"| {method} | paper | " + " | ".join(_pct(v) for v in row) + " |")
-    for crop, note in (("gt_centre", "crop on labels (standard, leaks position)"),
-                       ("image_centre", "image-centred crop")):
+    for crop, note in (
+        ("gt_centre", "crop on labels (standard, leaks position)"),
+        ("image_centre", "image-centred crop"),
+    ):
         for model in MODELS:
             s = summary[model][crop]
-            lines.append(f"| {LABELS[model]} | measured, {note}, {s['0.25']['n']} seed(s) | "
-                         + " | ".join(_cell(s[f"{j:.2f}"]) for j in cols) + " |")
+            lines.append(
+                f"| {LABELS[model]} | measured, {note}, {s['0.25']['n']} seed(s) | "
+                + " | ".join(_cell(s[f"{j:.2f}"]) for j in cols)
+                + " |"
+            )
     if results["label_ceiling"]:
         c = results["label_ceiling"]
-        lines += ["", f"**How high can any model get here?** The synthetic labeller marks a random sample of each "
-                  f"object's feasible grasps, so a well-placed grasp can miss every label. Redrawing the test "
-                  f"images' labels (`agn_lite.synthetic.label_ceiling`): the single most often labelled grasp per "
-                  f"image scores between {c['lower']:.1f}% (chosen on some redraws, scored on others) and "
-                  f"{c['upper']:.1f}% (chosen and scored on the same) at J > 0.25."]
-    lines += ["", "## Does attention help here?", "",
-              *[f"- {crop}: {results['agn_vs_fcn'][crop]}" for crop in CROPS],
-              "", "A difference counts as beyond the spread only when every seed of one model beats every seed "
-              "of the other; with a few seeds and "
-              f"{n_test} test images, anything less is noise.", "",
-              "## What the gates attend to", "",
-              "Mean α on the pixels inside the positive labels and elsewhere, over the test images (gt_centre "
-              "crops); ratio > 1: the gate passes more where the grasps are. AGN+att is trained with the kit's "
-              "attention loss (an extension, not the paper's method). *Gates α := mean*: every α replaced by "
-              "its own mean over the image -- the same overall scaling with no \"where\" left (the fair "
-              "ablation); *α := 1*: the gates switched off, which also rescales the features.", "",
-              "| run | gate 1 inside / elsewhere (ratio) | gate 2 inside / elsewhere (ratio) | accuracy J>0.25 "
-              "| gates α := mean | gates α := 1 |", "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            f"**How high can any model get here?** The synthetic labeller marks a random sample of each "
+            f"object's feasible grasps, so a well-placed grasp can miss every label. Redrawing the test "
+            f"images' labels (`agn_lite.synthetic.label_ceiling`): the single most often labelled grasp per "
+            f"image scores between {c['lower']:.1f}% (chosen on some redraws, scored on others) and "
+            f"{c['upper']:.1f}% (chosen and scored on the same) at J > 0.25.",
+        ]
+    lines += [
+        "",
+        "## Does attention help here?",
+        "",
+        *[f"- {crop}: {results['agn_vs_fcn'][crop]}" for crop in CROPS],
+        "",
+        "A difference counts as beyond the spread only when every seed of one model beats every seed "
+        "of the other; with a few seeds and "
+        f"{n_test} test images, anything less is noise.",
+        "",
+        "## What the gates attend to",
+        "",
+        "Mean α on the pixels inside the positive labels and elsewhere, over the test images (gt_centre "
+        "crops); ratio > 1: the gate passes more where the grasps are. AGN+att is trained with the kit's "
+        "attention loss (an extension, not the paper's method). *Gates α := mean*: every α replaced by "
+        'its own mean over the image -- the same overall scaling with no "where" left (the fair '
+        "ablation); *α := 1*: the gates switched off, which also rescales the features.",
+        "",
+        "| run | gate 1 inside / elsewhere (ratio) | gate 2 inside / elsewhere (ratio) | accuracy J>0.25 "
+        "| gates α := mean | gates α := 1 |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, run in runs.items():
         if "alpha" not in run:
             continue
         g = [run["alpha"][f"gate{k}"] for k in (1, 2)]
-        lines.append(f"| {name} | " + " | ".join(f"{x['inside']:.2f} / {x['elsewhere']:.2f} ({x['ratio']:.2f})"
-                                                  for x in g)
-                     + f" | {100 * run['accuracy']['gt_centre']['accuracy']['0.25']:.1f}"
-                     f" | {100 * run['gates_mean']['accuracy']['0.25']:.1f}"
-                     f" | {100 * run['gates_ones']['accuracy']['0.25']:.1f} |")
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{x['inside']:.2f} / {x['elsewhere']:.2f} ({x['ratio']:.2f})" for x in g)
+            + f" | {100 * run['accuracy']['gt_centre']['accuracy']['0.25']:.1f}"
+            f" | {100 * run['gates_mean']['accuracy']['0.25']:.1f}"
+            f" | {100 * run['gates_ones']['accuracy']['0.25']:.1f} |"
+        )
     speed, tspeed = results["speed"], results["training_speed"]
-    lines += ["", "## Table II: accuracy and speed", "",
-              f"Speed measured here with `python -m agn_lite bench` on **{speed['device']}** (batch 1, 224 x 224, "
-              "median): end-to-end = preprocess + forward + post-processing. The paper's fps are on its GPU. "
-              "Accuracy: mean over the seeds, gt_centre.", "",
-              "| method | source | accuracy (%) | fps | params | forward ms | post ms | end-to-end ms |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## Table II: accuracy and speed",
+        "",
+        f"Speed measured here with `python -m agn_lite bench` on **{speed['device']}** (batch 1, 224 x 224, "
+        "median): end-to-end = preprocess + forward + post-processing. The paper's fps are on its GPU. "
+        "Accuracy: mean over the seeds, gt_centre.",
+        "",
+        "| method | source | accuracy (%) | fps | params | forward ms | post ms | end-to-end ms |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for method, (acc, fps) in paper.TABLE_II.items():
         lines.append(f"| {method} | paper | {_pct(acc)} | {fps if fps is not None else '–'} | | | | |")
     for model in ("fcn", "agn", "ggcnn"):
         s, acc = speed["models"][model], summary[model]["gt_centre"]["0.25"]["mean"]
-        lines.append(f"| {LABELS[model]} | measured | {acc:.1f} | {1000 / s['end_to_end_ms']:.1f} | {s['params']} "
-                     f"| {s['forward_ms']:.2f} | {s['post_ms']:.2f} | {s['end_to_end_ms']:.2f} |")
-    lines += ["", f"Training (`python -m agn_lite bench --train`, {tspeed['device']}): "
-              f"{tspeed['steps_per_s']:.1f} steps/s at batch {tspeed['batch_size']}, data included.", "",
-              "## Every run", "", "| run | " + " | ".join(f"gt J>{j:.2f}" for j in cols) + " | image-centred J>0.25 |",
-              "|" + "---|" * (len(cols) + 2)]
+        lines.append(
+            f"| {LABELS[model]} | measured | {acc:.1f} | {1000 / s['end_to_end_ms']:.1f} | {s['params']} "
+            f"| {s['forward_ms']:.2f} | {s['post_ms']:.2f} | {s['end_to_end_ms']:.2f} |"
+        )
+    lines += [
+        "",
+        f"Training (`python -m agn_lite bench --train`, {tspeed['device']}): "
+        f"{tspeed['steps_per_s']:.1f} steps/s at batch {tspeed['batch_size']}, data included.",
+        "",
+        "## Every run",
+        "",
+        "| run | " + " | ".join(f"gt J>{j:.2f}" for j in cols) + " | image-centred J>0.25 |",
+        "|" + "---|" * (len(cols) + 2),
+    ]
     for name, run in runs.items():
         acc = run["accuracy"]
-        lines.append(f"| {name} | " + " | ".join(f"{100 * acc['gt_centre']['accuracy'][f'{j:.2f}']:.1f}" for j in cols)
-                     + f" | {100 * acc['image_centre']['accuracy']['0.25']:.1f} |")
-    lines += ["", "## Figures", "",
-              "- `curves.png`: training loss and validation accuracy per epoch, every run (the paper's Fig. 7)",
-              "- `grasp_maps.png`: FCN vs AGN quality maps and best grasps on test images, seed 0 (Fig. 3 vs Fig. 8)",
-              "- `attention.png`: α of both gates, AGN vs AGN+att, seed 0, on the absolute 0..1 scale", ""]
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{100 * acc['gt_centre']['accuracy'][f'{j:.2f}']:.1f}" for j in cols)
+            + f" | {100 * acc['image_centre']['accuracy']['0.25']:.1f} |"
+        )
+    lines += [
+        "",
+        "## Figures",
+        "",
+        "- `curves.png`: training loss and validation accuracy per epoch, every run (the paper's Fig. 7)",
+        "- `grasp_maps.png`: FCN vs AGN quality maps and best grasps on test images, seed 0 (Fig. 3 vs Fig. 8)",
+        "- `attention.png`: α of both gates, AGN vs AGN+att, seed 0, on the absolute 0..1 scale",
+        "",
+    ]
     return "\n".join(lines)

@@ -38,6 +38,7 @@ def test_a_gap_inside_the_spread_is_called_noise():
 
 def test_per_seed_agrees_with_the_shipped_summary():
     from agn_lite.checkpoint import shipped_results
+
     results = shipped_results()
     table = per_seed(results)
     assert list(table) == ["FCN", "AGN", "AGN+att"] and all(list(seeds) == [0, 1, 2] for seeds in table.values())

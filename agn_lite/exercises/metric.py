@@ -39,9 +39,14 @@ def check_iou(answer) -> Verdict:
     return check(answer, IOU)
 
 
+def _box(x: float, angle_deg: float = 0.0):
+    """A 60 x 30 px rectangle centred at (x, 100)."""
+    return Grasp(x, 100, math.radians(angle_deg), 60, 30).to_rectangle()
+
+
 def _metric_cases():
     """``(name, (pred, truths, jaccard, angle_tol_deg), expected)``: the rectangle metric's edge cases."""
-    box = lambda x, angle_deg=0.0: Grasp(x, 100, math.radians(angle_deg), 60, 30).to_rectangle()
+    box = _box
     return [
         ("a perfect match", (box(100), [box(100)], 0.25, 30.0), True),
         ("an IoU of exactly 0.25 (it must be strictly greater)", (box(136), [box(100)], 0.25, 30.0), False),
