@@ -26,9 +26,9 @@ from .device import resolve_device
 from .doctor import doctor
 from .errors import InputError
 from .evaluate import evaluate_model
-from .over_seeds import summarise_runs
 from .inference import GraspDetector
 from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
+from .over_seeds import summarise_runs
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
