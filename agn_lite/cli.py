@@ -206,6 +206,13 @@ def _doctor(args):
     doctor()
 
 
+def _demo(args):
+    """Serve the instructor page with Voila (see agn_lite/demo.py)."""
+    from .demo import serve
+
+    serve(port=args.port, open_browser=not args.no_browser)
+
+
 def _text(value: str) -> str:
     """The argparse type of paths and names: any text but an empty one (an empty --out is the current folder)."""
     if not value.strip():
@@ -302,6 +309,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("doctor", help="print the versions that matter for widgets and what to do")
     p.set_defaults(run=_doctor)
+
+    p = sub.add_parser("demo", help="the instructor page (Voila, this machine): a photo upload and the explorers")
+    p.add_argument("--port", type=int, help="default 8866, or a free port when 8866 is taken")
+    p.add_argument("--no-browser", action="store_true", help="only print the page's address (tests, headless)")
+    p.set_defaults(run=_demo)
     return parser
 
 

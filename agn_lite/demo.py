@@ -1,0 +1,435 @@
+"""The instructor page: ``python -m agn_lite demo`` (a code-free page for the classroom).
+
+The page is the notebook ``agn_lite/pages/instructor.ipynb``, served by Voilà on this
+machine (no internet needed). It shows, on the shipped weights,
+
+* **a photo upload**: a photo of an object on a table -> the best grasps and α of both
+  gates, for the paper-faithful AGN (``agn_rgb.pt``) and the α-supervised AGN
+  (``agn_att_rgb.pt``) side by side;
+* the **attention explorer** of notebook 04 and the **metric explorer** of notebook 05,
+  on the held-out test images of the shipped runs.
+
+Everything the page computes is here; its cells only call these functions. A bad upload
+(not an image, damaged, too large, too small) becomes one red line on the page naming
+the file and what was expected, never a traceback.
+"""
+
+from __future__ import annotations
+
+import html
+import socket
+import struct
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+
+import cv2
+import ipywidgets as widgets
+import matplotlib
+import numpy as np
+from traitlets.config import Config
+
+from . import checks
+from .attention import GATES, attention_maps
+from .checkpoint import load_model, pretrained_path, read_checkpoint
+from .config import quick
+from .cornell import _decode  # cv2.imdecode with libpng's own stderr lines silenced
+from .data import preprocess
+from .errors import InputError
+from .inference import GraspDetector, network_stride
+
+# The one place the page imports the lessons' explorers from (they are moving to views.py).
+from .interactive import attention_explorer, collect, held_out_dataset, metric_explorer
+from .plotting import draw_grasps
+from .synthetic import ensure_dataset
+
+#: Limits on an uploaded photo. Size and pixel count are checked before decoding: a
+#: small PNG of one colour can hold a gigapixel, which would fill the memory.
+MAX_BYTES = 20_000_000
+MAX_PIXELS = 40_000_000
+MIN_SIDE = 32
+#: Photos are shrunk to this longest side before the networks see them: a 12-megapixel
+#: phone photo would take seconds on a laptop CPU, and the nets were trained on 640 x 480.
+NETWORK_SIDE = 640
+#: How many grasps are drawn on an uploaded photo (the best ones, best first).
+N_GRASPS = 3
+ACCEPT = ".png,.jpg,.jpeg,image/png,image/jpeg"
+
+#: The two shipped AGNs the page compares: page name -> checkpoint name (``weights/<name>_rgb.pt``).
+CHECKPOINTS = {"AGN (paper)": "agn", "AGN (α-supervised)": "agn_att"}
+
+PAGE = Path(__file__).parent / "pages" / "instructor.ipynb"
+DEFAULT_PORT = 8866  # Voilà's usual port
+#: An upload reaches the kernel as one websocket message, and Tornado refuses messages over
+#: 10 MiB by default (the page would just stop answering). With this limit, every file up to
+#: it reaches the checks below and gets a clear message, including one over MAX_BYTES.
+WEBSOCKET_LIMIT = 256 * 2**20
+#: Every page load starts a kernel (about 200 MB), and Voilà keeps it after its tab is closed: shut those
+#: down after this many idle seconds. A kernel with its page still open is never shut down.
+CLOSED_PAGE_TIMEOUT = 600
+ERROR_COLOUR = "#d62728"
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_JPEG_SIGNATURE = b"\xff\xd8\xff"
+
+
+# --- reading an upload -------------------------------------------------------------------
+
+
+def image_format(content: bytes) -> str | None:
+    """``"PNG"`` or ``"JPEG"`` from a file's first bytes (its signature), whatever its name says; else None."""
+    if content.startswith(_PNG_SIGNATURE):
+        return "PNG"
+    if content.startswith(_JPEG_SIGNATURE):
+        return "JPEG"
+    return None
+
+
+def image_size(content: bytes) -> tuple[int, int] | None:
+    """``(width, height)`` from a PNG or JPEG header, without decoding the pixels; None if no header is found."""
+    fmt = image_format(content)
+    if fmt == "PNG":  # signature, then the IHDR chunk: length, "IHDR", width, height (big-endian)
+        if len(content) >= 24 and content[12:16] == b"IHDR":
+            return struct.unpack(">II", content[16:24])
+        return None
+    if fmt == "JPEG":
+        return _jpeg_size(content)
+    return None
+
+
+def _jpeg_size(content: bytes) -> tuple[int, int] | None:
+    """The size in a JPEG's start-of-frame segment, found by walking the segments.
+
+    Each segment is a marker (0xFF, a type byte) then a 2-byte length; the frame
+    header (types 0xC0-0xCF, except 0xC4, 0xC8 and 0xCC, which are other tables) holds
+    precision, height and width.
+    """
+    i = 2  # after the start-of-image marker
+    while i + 9 <= len(content):
+        if content[i] != 0xFF:
+            return None  # not at a marker: the file is damaged
+        kind = content[i + 1]
+        if kind == 0xFF:  # fill byte before a marker
+            i += 1
+        elif 0xC0 <= kind <= 0xCF and kind not in (0xC4, 0xC8, 0xCC):
+            height, width = struct.unpack(">HH", content[i + 5 : i + 9])
+            return width, height
+        else:
+            i += 2 + struct.unpack(">H", content[i + 2 : i + 4])[0]
+    return None
+
+
+def decode_upload(name: str, content: bytes) -> np.ndarray:
+    """An uploaded file as an RGB uint8 image, or an :class:`InputError` naming ``name`` and what was expected.
+
+    Checked in this order, before decoding: not empty, at most :data:`MAX_BYTES`, a PNG
+    or JPEG signature, a readable header, at most :data:`MAX_PIXELS`, at least
+    :data:`MIN_SIDE` px a side. OpenCV then decodes it: grayscale, 16-bit and transparent
+    images become 8-bit RGB, and a JPEG's EXIF rotation is applied.
+    """
+    if not content:
+        raise InputError(f"'{name}' is empty (0 bytes): expected a PNG or JPEG photo")
+    if len(content) > MAX_BYTES:
+        raise InputError(
+            f"'{name}' is {len(content) / 1e6:.1f} MB: too large, expected a PNG or JPEG of at most "
+            f"{MAX_BYTES / 1e6:.0f} MB (save the photo smaller, e.g. as JPEG)"
+        )
+    fmt = image_format(content)
+    if fmt is None:
+        raise InputError(f"'{name}' is not a PNG or JPEG image: expected a photo saved as .png or .jpg")
+    size = image_size(content)
+    if size is None:
+        raise InputError(f"'{name}' is a damaged {fmt} file (no readable header): expected a complete PNG or JPEG")
+    width, height = size
+    if width * height > MAX_PIXELS:
+        raise InputError(
+            f"'{name}' is {width} x {height} px ({width * height / 1e6:.0f} megapixels): too large, "
+            f"expected at most {MAX_PIXELS / 1e6:.0f} megapixels"
+        )
+    if min(width, height) < MIN_SIDE:
+        raise InputError(f"'{name}' is {width} x {height} px: too small, expected at least {MIN_SIDE} px on each side")
+    bgr = _decode(np.frombuffer(content, np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise InputError(f"'{name}' is a damaged {fmt} file (OpenCV cannot decode it): expected a complete PNG or JPEG")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def shrink_for_network(rgb: np.ndarray, longest: int = NETWORK_SIDE) -> np.ndarray:
+    """``rgb`` shrunk so its longest side is at most ``longest`` px (aspect kept); smaller images as they are."""
+    height, width = rgb.shape[:2]
+    scale = longest / max(height, width)
+    if scale >= 1:
+        return rgb
+    size = (max(1, round(width * scale)), max(1, round(height * scale)))
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)  # INTER_AREA: averages, no aliasing
+
+
+# --- the networks on a photo -------------------------------------------------------------
+
+
+def load_models() -> dict:
+    """The two shipped AGNs of :data:`CHECKPOINTS`, by page name, in eval mode."""
+    return {
+        name: load_model(pretrained_path(stem, "rgb"), model="agn", input="rgb")[0]
+        for name, stem in CHECKPOINTS.items()
+    }
+
+
+def photo_alphas(model, image: np.ndarray) -> dict:
+    """α of both gates of ``model`` on a whole RGB image of any size: ``{1: α1, 2: α2}``.
+
+    α1 is on a grid 4x coarser than the image, α2 8x. The network needs sides divisible
+    by its stride (16), so the input is padded by edge replication, as
+    :class:`~agn_lite.inference.GraspDetector` does, and the cells over the padding are
+    cut off again.
+    """
+    height, width = image.shape[:2]
+    stride = network_stride(model)
+    x = np.pad(preprocess(image), ((0, 0), (0, -height % stride), (0, -width % stride)), mode="edge")
+    _, alphas = attention_maps(model, x)
+    kept = {}
+    for gate, alpha in alphas.items():
+        cell = x.shape[1] // alpha.shape[0]  # pixels per α cell: 4 or 8
+        kept[gate] = alpha[: -(-height // cell), : -(-width // cell)]  # the cells that touch the image
+    return kept
+
+
+@dataclass
+class PhotoResult:
+    """What the page shows for one uploaded photo (see :func:`analyse_photo`)."""
+
+    name: str
+    uploaded_size: tuple  # (width, height) of the file as uploaded
+    image: np.ndarray  # the RGB image the networks saw (shrunk to NETWORK_SIDE)
+    grasps: dict  # {model name: its best grasps, best first}
+    alphas: dict  # {model name: {1: α1, 2: α2}}
+    seconds: float  # decoding, shrinking and both networks
+
+
+def analyse_photo(name: str, content: bytes, detectors: dict, n: int = N_GRASPS) -> PhotoResult:
+    """Decode an uploaded file, shrink it, and run each of ``detectors`` (``{name: GraspDetector}``) on it.
+
+    Raises :class:`InputError` (see :func:`decode_upload`) for a file that is not a usable photo.
+    """
+    start = time.perf_counter()
+    rgb = decode_upload(name, content)
+    image = shrink_for_network(rgb)
+    grasps = {model_name: detector(image, n=n) for model_name, detector in detectors.items()}
+    alphas = {model_name: photo_alphas(detector.model, image) for model_name, detector in detectors.items()}
+    return PhotoResult(name, (rgb.shape[1], rgb.shape[0]), image, grasps, alphas, time.perf_counter() - start)
+
+
+def alpha_overlay(image: np.ndarray, alpha: np.ndarray, opacity: float = 0.6) -> np.ndarray:
+    """α over the image as an RGB uint8 picture: inferno colours over α's own range (bright = passes most).
+
+    The same colours and stretch as notebook 04's explorer
+    (:func:`agn_lite.plotting.overlay_attention`), drawn with numpy: no figure to manage.
+    """
+    height, width = image.shape[:2]
+    resized = cv2.resize(alpha.astype(np.float32), (width, height), interpolation=cv2.INTER_LINEAR)
+    low, high = float(alpha.min()), float(alpha.max())
+    scaled = np.clip((resized - low) / max(high - low, 1e-3), 0, 1)
+    colours = matplotlib.colormaps["inferno"](scaled)[..., :3] * 255
+    return (image * (1 - opacity) + colours * opacity).round().astype(np.uint8)
+
+
+def result_images(result: PhotoResult) -> dict:
+    """The page's pictures of one photo: ``{model name: {"grasps", "alpha2", "alpha1": RGB uint8 arrays}}``."""
+    return {
+        name: {
+            "grasps": draw_grasps(result.image, result.grasps[name]),
+            "alpha2": alpha_overlay(result.image, alphas[2]),
+            "alpha1": alpha_overlay(result.image, alphas[1]),
+        }
+        for name, alphas in result.alphas.items()
+    }
+
+
+# --- the page's upload control -----------------------------------------------------------
+
+
+def _png(rgb: np.ndarray) -> bytes:
+    """An RGB image as the bytes of a PNG file (what an ``ipywidgets.Image`` shows)."""
+    return cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))[1].tobytes()
+
+
+def _picture(rgb: np.ndarray, caption: str, css_class: str) -> widgets.VBox:
+    """A caption above an image, as widgets (``css_class`` lets the browser test find the image)."""
+    image = widgets.Image(value=_png(rgb), format="png", layout=widgets.Layout(width="400px"))
+    image.add_class(css_class)
+    return widgets.VBox([widgets.HTML(f"<small>{html.escape(caption)}</small>"), image])
+
+
+def _alpha_caption(gate: int, alpha: np.ndarray) -> str:
+    return (
+        f"α{gate}, {GATES[gate]}: {alpha.shape[1]} x {alpha.shape[0]} cells, {alpha.min():.2f} (dark) "
+        f"to {alpha.max():.2f} (bright), mean {alpha.mean():.2f}"
+    )
+
+
+class UploadView:
+    """The photo upload: ``.upload`` (the control), ``.message`` (one line), ``.results`` (the pictures).
+
+    ``.widget`` is what the page displays. :meth:`show` does what an upload does (tests call it
+    directly); ``.result`` holds the last good :class:`PhotoResult`, None after a bad upload.
+    """
+
+    def __init__(self, models: dict):
+        self.detectors = {name: GraspDetector(model, "rgb") for name, model in models.items()}
+        self.result = None
+        self.upload = widgets.FileUpload(accept=ACCEPT, multiple=False, description="Upload a photo")
+        self.message = widgets.HTML()
+        self.message.add_class("agn-demo-message")
+        self.results = widgets.HBox()
+        intro = widgets.HTML(
+            f"A photo of one object on a table, seen from above: PNG or JPEG, at most {MAX_BYTES / 1e6:.0f} MB "
+            f"and {MAX_PIXELS / 1e6:.0f} megapixels, at least {MIN_SIDE} px a side. Larger photos are shrunk to "
+            f"{NETWORK_SIDE} px on their longest side before the networks see them (they were trained on "
+            f"{NETWORK_SIDE} x 480 scenes), so the answer is instant on a laptop CPU."
+        )
+        self.widget = widgets.VBox([intro, self.upload, self.message, self.results])
+        self.upload.observe(self._uploaded, names="value")
+
+    def _uploaded(self, change) -> None:
+        for file in change["new"]:
+            self.show(file["name"], bytes(file["content"]))
+
+    def show(self, name: str, content: bytes) -> None:
+        """Analyse one uploaded file and show its grasps and α, or one red line saying what is wrong."""
+        try:
+            result = analyse_photo(name, content, self.detectors)
+        except InputError as e:
+            return self._refuse(str(e))
+        except Exception as e:  # noqa: BLE001 -- a bug, not the photo: still one line in class, never a traceback
+            return self._refuse(f"'{name}': the kit failed on this photo ({type(e).__name__}: {e}); please report it")
+        self.result = result
+        columns = []
+        for model_name, pictures in result_images(result).items():
+            grasps, alphas = result.grasps[model_name], result.alphas[model_name]
+            qualities = ", ".join(f"{g.quality:.2f}" for g in grasps)
+            grasp_caption = f"best grasps, quality {qualities}" if grasps else "no grasp above the quality threshold"
+            columns.append(
+                widgets.VBox(
+                    [
+                        widgets.HTML(f"<b>{html.escape(model_name)}</b>"),
+                        _picture(pictures["grasps"], grasp_caption, "agn-demo-grasps"),
+                        _picture(pictures["alpha2"], _alpha_caption(2, alphas[2]), "agn-demo-alpha"),
+                        _picture(pictures["alpha1"], _alpha_caption(1, alphas[1]), "agn-demo-alpha"),
+                    ]
+                )
+            )
+        self.results.children = columns
+        (width, height), (w, h) = result.uploaded_size, result.image.shape[1::-1]
+        shrunk = f", shrunk to {w} x {h} px for the networks" if (w, h) != (width, height) else ""
+        self.message.value = (  # last: the line describes what is shown
+            f"'{html.escape(name, quote=False)}': {width} x {height} px{shrunk}; decoded and answered by "
+            f"both AGNs in {result.seconds:.2f} s. In yellow: each AGN's best grasps (up to {N_GRASPS}; "
+            f"the thick bars are the gripper's jaws)."
+        )
+
+    def _refuse(self, text: str) -> None:
+        self.result = None
+        self.results.children = ()
+        self.message.value = f"<span style='color:{ERROR_COLOUR}'>{html.escape(text, quote=False)}</span>"
+
+
+def upload_view(models: dict) -> UploadView:
+    """The photo upload of the page, for ``models`` (:func:`load_models`). Display ``.widget``."""
+    return UploadView(models)
+
+
+# --- the page's explorers ----------------------------------------------------------------
+
+
+def explorer_status() -> widgets.HTML:
+    """The explorers' status line, displayed in a cell of its own so that Voilà shows it while they load."""
+    return widgets.HTML(
+        "Loading the explorers' test images: a few seconds. <b>On this machine's first start the "
+        "synthetic data set is generated first: about 1 minute</b> (the upload above answers "
+        "once this is done)."
+    )
+
+
+def explorer_data(models: dict, status: widgets.HTML | None = None, folder=None) -> SimpleNamespace:
+    """Both AGNs run once on the held-out test images of the shipped runs (see :func:`collect`).
+
+    Both shipped runs were trained with the same split settings, so they share one test
+    split (``tests/test_demo.py`` checks it). The images come from ``folder`` (a
+    Cornell-format folder), by default the kit's data set
+    (:func:`~agn_lite.synthetic.ensure_dataset`, generated on first use). ``status`` (from
+    :func:`explorer_status`) says when the explorers are ready. Quick mode: 8 images.
+    """
+    start = time.perf_counter()
+    config = read_checkpoint(pretrained_path("agn", "rgb"))["config"]
+    data_dir = folder or ensure_dataset(progress=False)  # a progress bar would only show once the cell is done
+    test = held_out_dataset(config, data=data_dir)
+    data = collect(models, test, indices=range(min(quick(len(test), 8), len(test))))
+    if status is not None:
+        status.value = (
+            f"The explorers below use {len(data.images)} held-out test images of the shipped runs "
+            f"({html.escape(str(data_dir))}), loaded in {time.perf_counter() - start:.1f} s."
+        )
+    return data
+
+
+def attention_view(models: dict, data: SimpleNamespace) -> widgets.Tab:
+    """Notebook 04's attention explorer, one tab per model: α of each gate, and gates switched off."""
+    tab = widgets.Tab([attention_explorer(model, data, name).widget for name, model in models.items()])
+    tab.titles = tuple(models)
+    return tab
+
+
+def metric_view(data: SimpleNamespace) -> widgets.VBox:
+    """Notebook 05's metric explorer: the Jaccard threshold and angle tolerance, and the accuracy they give."""
+    return metric_explorer(data).widget
+
+
+# --- the server ----------------------------------------------------------------------------
+
+
+def require_voila():
+    """Voilà's application class, or an :class:`InputError` saying how to install it."""
+    try:  # imported here, not at the top: Voilà is optional, only this page needs it
+        from voila.app import Voila
+    except ImportError:
+        raise InputError(
+            "the instructor page needs Voilà, which is not installed: python -m pip install voila==0.5.13"
+        ) from None
+    return Voila
+
+
+def choose_port(port: int | None = None) -> int:
+    """``port`` if it is free on this machine (else an InputError); without one 8866, or any free port."""
+    if port is not None:
+        checks.count(port, "--port", minimum=1, maximum=65535)
+    for candidate in [port] if port is not None else [DEFAULT_PORT, 0]:  # 0: the system picks a free one
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", candidate))
+            except OSError:
+                continue
+            return s.getsockname()[1]
+    raise InputError(
+        f"--port {port}: that port is in use on this machine (another demo still running?): "
+        f"pick another one, or leave --port out"
+    )
+
+
+def serve(port: int | None = None, open_browser: bool = True) -> None:
+    """Serve the instructor page with Voilà at ``http://127.0.0.1:PORT/`` until Ctrl+C.
+
+    The data set is made ready first (generated on this machine's first start, about a
+    minute, with a progress bar here), so the page itself opens in seconds.
+    """
+    voila = require_voila()
+    port = choose_port(port)
+    print("checking the data set (on this machine's first start it is generated: about 1 minute)", flush=True)
+    print(f"data: {ensure_dataset()}", flush=True)
+    print(f"instructor page: http://127.0.0.1:{port}/  (Ctrl+C stops it)", flush=True)
+    config = Config()
+    config.Voila.tornado_settings = {"websocket_max_message_size": WEBSOCKET_LIMIT}
+    config.MappingKernelManager.cull_idle_timeout = CLOSED_PAGE_TIMEOUT
+    config.MappingKernelManager.cull_interval = 60
+    argv = [str(PAGE), f"--port={port}", "--Voila.ip=127.0.0.1", "--show_tracebacks=False"]
+    voila.launch_instance(argv=argv + ([] if open_browser else ["--no-browser"]), config=config)

@@ -1,0 +1,207 @@
+"""The instructor page's logic (agn_lite/demo.py): uploads to grasps and α, bad uploads to one clear line."""
+
+import datetime
+import socket
+import struct
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from agn_lite import demo
+from agn_lite.checkpoint import pretrained_path, read_checkpoint
+from agn_lite.cli import main
+from agn_lite.errors import InputError
+from agn_lite.grasp import Grasp
+from agn_lite.synthetic import render_scene
+
+
+def encode(rgb: np.ndarray, suffix: str = ".png", params=()) -> bytes:
+    """An RGB image as the bytes of an image file (what a browser uploads)."""
+    ok, data = cv2.imencode(suffix, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), list(params))
+    assert ok
+    return data.tobytes()
+
+
+@pytest.fixture(scope="module")
+def models():
+    return demo.load_models()
+
+
+@pytest.fixture(scope="module")
+def detectors(models):
+    return {name: demo.GraspDetector(model, "rgb") for name, model in models.items()}
+
+
+@pytest.fixture(scope="module")
+def scene() -> np.ndarray:
+    return render_scene(3).rgb  # a synthetic 640 x 480 photo of an object on a table
+
+
+def test_good_png_gives_grasps_and_alphas_of_both_models(detectors, scene):
+    result = demo.analyse_photo("scene.png", encode(scene), detectors)
+    assert result.uploaded_size == (640, 480)
+    assert result.image.shape == (480, 640, 3) and result.image.dtype == np.uint8
+    assert set(result.grasps) == set(result.alphas) == set(demo.CHECKPOINTS)
+    for name in demo.CHECKPOINTS:
+        grasps = result.grasps[name]
+        assert 1 <= len(grasps) <= demo.N_GRASPS and all(isinstance(g, Grasp) for g in grasps)
+        assert [g.quality for g in grasps] == sorted((g.quality for g in grasps), reverse=True)  # best first
+        assert result.alphas[name][1].shape == (120, 160)  # gate 1: 4x coarser than the image
+        assert result.alphas[name][2].shape == (60, 80)  # gate 2: 8x
+        assert all(0 <= a.min() and a.max() <= 1 for a in result.alphas[name].values())
+    pictures = demo.result_images(result)
+    for name in demo.CHECKPOINTS:
+        assert set(pictures[name]) == {"grasps", "alpha1", "alpha2"}
+        for picture in pictures[name].values():
+            assert picture.shape == (480, 640, 3) and picture.dtype == np.uint8
+        assert not np.array_equal(pictures[name]["grasps"], scene)  # the grasps are drawn on it
+
+
+def test_large_jpeg_is_shrunk_to_640_and_any_size_works(detectors, scene):
+    photo = cv2.resize(scene, (1999, 1111))  # sides that are no multiple of the network's stride (16)
+    result = demo.analyse_photo("phone photo.jpg", encode(photo, ".jpg"), detectors)
+    assert result.uploaded_size == (1999, 1111)
+    assert result.image.shape == (356, 640, 3)  # longest side 640, aspect kept
+    for alphas in result.alphas.values():  # the α cells over the padding are cut off
+        assert alphas[1].shape == (89, 160) and alphas[2].shape == (45, 80)
+    small = demo.analyse_photo("small.png", encode(scene[:200, :300]), detectors)
+    assert small.image.shape == (200, 300, 3)  # small photos are not enlarged
+
+
+def test_grayscale_16_bit_and_transparent_pngs_become_rgb():
+    gray16 = np.arange(64 * 48, dtype=np.uint16).reshape(48, 64) * 20
+    rgba = np.zeros((48, 64, 4), np.uint8)
+    for image in (gray16, rgba):
+        decoded = demo.decode_upload("odd.png", cv2.imencode(".png", image)[1].tobytes())
+        assert decoded.shape == (48, 64, 3) and decoded.dtype == np.uint8
+
+
+def test_header_sizes_are_read_without_decoding(scene):
+    image = scene[:100, :150]
+    assert demo.image_size(encode(image)) == (150, 100)
+    assert demo.image_size(encode(image, ".jpg")) == (150, 100)
+    assert demo.image_size(encode(image, ".jpg", (cv2.IMWRITE_JPEG_PROGRESSIVE, 1))) == (150, 100)
+    assert demo.image_size(b"GIF89a...") is None
+
+
+@pytest.mark.parametrize(
+    "name, content, expected",
+    [
+        (
+            "notes.png",
+            b"this is a text file, not a photo",
+            ["'notes.png'", "not a PNG or JPEG image", "expected a photo saved as .png or .jpg"],
+        ),
+        ("empty.jpg", b"", ["'empty.jpg'", "empty (0 bytes)", "expected a PNG or JPEG photo"]),
+        (
+            "header.png",
+            b"\x89PNG\r\n\x1a\n\x00\x00",
+            ["'header.png'", "damaged PNG", "expected a complete PNG or JPEG"],
+        ),
+    ],
+)
+def test_corrupt_bytes_name_the_file_and_what_was_expected(name, content, expected):
+    with pytest.raises(InputError) as error:
+        demo.decode_upload(name, content)
+    for text in expected:
+        assert text in str(error.value)
+
+
+@pytest.mark.parametrize("suffix, fmt", [(".png", "PNG"), (".jpg", "JPEG")])
+def test_truncated_files_are_damaged(scene, suffix, fmt):
+    data = encode(scene, suffix)
+    with pytest.raises(InputError, match=f"'cut{suffix}' is a damaged {fmt} file .*expected a complete PNG or JPEG"):
+        demo.decode_upload(f"cut{suffix}", data[: len(data) // 3])
+
+
+def test_tiny_images_are_refused(scene):
+    with pytest.raises(InputError) as error:
+        demo.decode_upload("icon.png", encode(scene[:31, :20]))
+    assert str(error.value) == "'icon.png' is 20 x 31 px: too small, expected at least 32 px on each side"
+    assert demo.decode_upload("just.png", encode(scene[:32, :32])).shape == (32, 32, 3)
+
+
+def test_huge_files_are_refused_before_decoding(scene):
+    too_many_bytes = b"\x89PNG\r\n\x1a\n" + bytes(demo.MAX_BYTES)
+    with pytest.raises(InputError) as error:
+        demo.decode_upload("scan.png", too_many_bytes)
+    assert str(error.value).startswith("'scan.png' is 20.0 MB: too large, expected a PNG or JPEG of at most 20 MB")
+    # a small file whose header says 10000 x 5000 px: refused from the header, never decoded
+    data = bytearray(encode(scene[:40, :40]))
+    data[16:24] = struct.pack(">II", 10000, 5000)
+    with pytest.raises(InputError) as error:
+        demo.decode_upload("panorama.png", bytes(data))
+    assert str(error.value) == (
+        "'panorama.png' is 10000 x 5000 px (50 megapixels): too large, expected at most 40 megapixels"
+    )
+
+
+def test_upload_view_shows_pictures_or_one_red_line(models, scene):
+    view = demo.upload_view(models)
+    upload = {
+        "name": "table.png",
+        "type": "image/png",
+        "size": 0,
+        "content": memoryview(encode(scene)),
+        "last_modified": datetime.datetime.now(),
+    }
+    view.upload.value = (upload,)  # what the browser does
+    assert view.result is not None and "'table.png': 640 x 480 px" in view.message.value
+    assert len(view.results.children) == 2  # one column per AGN
+    pictures = [w for column in view.results.children for box in column.children[1:] for w in box.children[1:]]
+    classes = sorted(c for picture in pictures for c in picture._dom_classes)
+    assert classes == ["agn-demo-alpha"] * 4 + ["agn-demo-grasps"] * 2
+    assert all(bytes(picture.value).startswith(b"\x89PNG") for picture in pictures)
+
+    view.show("broken.jpg", b"\xff\xd8\xff garbage")
+    assert view.result is None and view.results.children == ()
+    assert "color:" + demo.ERROR_COLOUR in view.message.value and "broken.jpg" in view.message.value
+    assert "expected a complete PNG or JPEG" in view.message.value and "<br" not in view.message.value
+
+
+def test_a_bug_is_still_one_line(models, monkeypatch, scene):
+    view = demo.upload_view(models)
+    monkeypatch.setattr(demo, "photo_alphas", lambda model, image: 1 / 0)
+    view.show("table.png", encode(scene))
+    assert "'table.png': the kit failed on this photo (ZeroDivisionError" in view.message.value
+
+
+def test_shipped_runs_share_one_test_split():
+    configs = [read_checkpoint(pretrained_path(stem, "rgb"))["config"] for stem in demo.CHECKPOINTS.values()]
+    keys = ("data", "split", "split_seed", "seed", "test_fraction", "val_fraction", "folds", "fold", "max_images")
+    assert [{k: c.get(k) for k in keys} for c in configs[1:]] == [{k: configs[0].get(k) for k in keys}]
+
+
+def test_explorers_on_a_small_folder(models, tiny_dataset, monkeypatch):
+    monkeypatch.setenv("AGN_LITE_QUICK", "1")
+    status = demo.explorer_status()
+    assert "about 1 minute" in status.value
+    data = demo.explorer_data(models, status, folder=tiny_dataset)
+    assert set(data.grasps) == set(demo.CHECKPOINTS) and 1 <= len(data.images) <= 8
+    assert "held-out test images" in status.value
+    tab = demo.attention_view(models, data)
+    assert tab.titles == tuple(demo.CHECKPOINTS) and len(tab.children) == 2
+    assert demo.metric_view(data) is not None
+
+
+def test_demo_without_voila_says_how_to_install_it(capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "voila", None)  # what an environment without voila does on import
+    monkeypatch.setitem(sys.modules, "voila.app", None)
+    assert main(["demo", "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install voila" in err and "Traceback" not in err
+
+
+def test_ports(monkeypatch):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(InputError, match=f"--port {port}: that port is in use"):
+            demo.choose_port(port)
+        monkeypatch.setattr(demo, "DEFAULT_PORT", port)  # the default taken: any free one
+        assert demo.choose_port() not in (port, 0)
+    with pytest.raises(InputError, match="--port: expected a whole number from 1 to 65535"):
+        demo.choose_port(70000)
