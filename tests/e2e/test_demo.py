@@ -1,0 +1,208 @@
+"""The instructor page in a real browser: ``python -m agn_lite demo`` served by Voilà, driven by headless Chromium.
+
+Self-contained: this file starts its own server (a subprocess on a free port, quick
+mode, private Jupyter folders) and its own browser; it uses nothing from conftest.py or
+the JupyterLab harness. It checks what a teacher would see: the widgets render, an
+uploaded photo gets its grasp overlays and α images, and a bad upload gets one red line
+instead of a traceback. Skips with one line when Chromium or Voilà is missing.
+"""
+
+import asyncio
+import importlib.util
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import cv2
+import pytest
+from playwright.sync_api import expect, sync_playwright
+
+from agn_lite.synthetic import render_scene
+
+pytestmark = pytest.mark.e2e
+
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = REPO / "test-artifacts" / "e2e" / "test_demo"
+CHROMIUM = os.environ.get("AGN_LITE_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-run"]
+#: On a fresh clone the demo command generates the synthetic set before it serves (about a minute).
+START_TIMEOUT = 240
+#: The first page load starts a kernel and runs the page's cells: seconds, but a busy machine can take a minute.
+PAGE_TIMEOUT = 180
+ERROR_RGB = "rgb(214, 39, 40)"  # demo.ERROR_COLOUR, as the browser reports it
+
+
+def _missing() -> str | None:
+    """Why this file cannot run here (one line), or None."""
+    if not os.path.exists(CHROMIUM):
+        return f"{CHROMIUM} is missing (apt-get install -y chromium): the instructor page's browser test is skipped"
+    if importlib.util.find_spec("voila") is None:
+        return "voila is not installed (python -m pip install voila==0.5.13): the instructor page's test is skipped"
+    return None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _png(rgb) -> bytes:
+    return cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))[1].tobytes()
+
+
+@pytest.fixture(scope="module")
+def demo_server(tmp_path_factory):
+    """``python -m agn_lite demo --no-browser`` on a free port; stopped (with its kernels) afterwards."""
+    reason = _missing()
+    if reason:
+        pytest.skip(reason)
+    home = tmp_path_factory.mktemp("demo-home")
+    port = _free_port()
+    env = {
+        **os.environ,
+        "AGN_LITE_QUICK": "1",  # the explorers on 8 images
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),  # this checkout's package
+        # private Jupyter folders: a user's own Jupyter or IPython settings cannot change the page
+        "JUPYTER_CONFIG_DIR": str(home / "config"),
+        "JUPYTER_DATA_DIR": str(home / "data"),
+        "JUPYTER_RUNTIME_DIR": str(home / "runtime"),
+        "IPYTHONDIR": str(home / "ipython"),
+    }
+    log_path = home / "demo.log"
+    with open(log_path, "w") as log:
+        # its own process group: the teardown stops the command and every kernel it started
+        server = subprocess.Popen(
+            [sys.executable, "-m", "agn_lite", "demo", "--no-browser", "--port", str(port)],
+            stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+        )  # fmt: skip
+    try:
+        deadline = time.monotonic() + START_TIMEOUT
+        while True:
+            if server.poll() is not None:
+                pytest.fail(f"the demo command exited with {server.returncode}:\n{log_path.read_text()[-3000:]}")
+            if time.monotonic() > deadline:
+                pytest.fail(f"the demo server did not listen within {START_TIMEOUT} s:\n{log_path.read_text()[-3000:]}")
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.3)
+        assert f"instructor page: http://127.0.0.1:{port}/" in log_path.read_text()
+        yield SimpleNamespace(url=f"http://127.0.0.1:{port}/", log=log_path)
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)  # Voilà shuts its kernels down on SIGTERM
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait()
+
+
+@pytest.fixture(scope="module")
+def chromium(request):
+    """Headless Debian Chromium, driven by Playwright's sync API."""
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:  # no Playwright running yet in this process: start one for this file
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            yield browser
+            browser.close()
+        return
+    # Playwright's sync API cannot start twice in one process: the JupyterLab tests' session-wide
+    # browser is already running (they ran first), so share it.
+    yield request.getfixturevalue("browser")
+
+
+@pytest.fixture(scope="module")
+def demo_page(demo_server, chromium):
+    """The instructor page open in a browser tab, every widget rendered."""
+    context = chromium.new_context(viewport={"width": 1300, "height": 1000})
+    page = context.new_page()
+    page.set_default_timeout(60_000)
+    page.server = demo_server
+    try:
+        page.goto(demo_server.url, wait_until="commit")  # Voilà streams the page cell by cell
+        page.locator(".widget-upload").wait_for(timeout=PAGE_TIMEOUT * 1000)
+        metric = page.get_by_text(re.compile(r"accuracy \d+\.\d% \(\d+ of \d+ images\)")).first
+        metric.wait_for(timeout=PAGE_TIMEOUT * 1000)
+    except Exception:
+        _keep_evidence(page, "page-did-not-load")
+        context.close()
+        raise
+    yield page
+    context.close()
+
+
+@pytest.fixture
+def instructor(demo_page, request):
+    """``demo_page`` for one test; a failure leaves a screenshot and the server's log in test-artifacts/."""
+    failed = request.session.testsfailed
+    yield demo_page
+    if request.session.testsfailed > failed:
+        _keep_evidence(demo_page, request.node.name)
+
+
+def _keep_evidence(page, name: str) -> None:
+    """A screenshot of the page and the server's log, in test-artifacts/e2e/test_demo/."""
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"{name}.png"))
+    (ARTIFACTS / "demo.log").write_text(page.server.log.read_text())
+
+
+def upload(page, name: str, content: bytes, mime: str = "image/png"):
+    """Click the page's upload button and choose one file, as a teacher would; return the page's message once it names the file."""
+    with page.expect_file_chooser() as chooser:
+        page.locator(".widget-upload").click()
+    chooser.value.set_files({"name": name, "mimeType": mime, "buffer": content})
+    shown = page.locator(".agn-demo-message").filter(has_text=f"'{name}'")
+    shown.wait_for()
+    return shown
+
+
+def test_page_shows_upload_and_both_explorers(instructor):
+    assert "Upload a photo" in instructor.locator(".widget-upload").inner_text()
+    tabs = instructor.locator(".lm-TabBar-tab").all_inner_texts()
+    assert "AGN (paper)" in tabs and "AGN (α-supervised)" in tabs  # one attention explorer per AGN
+    assert instructor.get_by_text(re.compile(r"^alpha1 \(\d+x\d+\): mean")).first.is_visible()
+    text = instructor.locator("body").inner_text()
+    assert "8 held-out test images" in text  # quick mode
+    assert "Traceback" not in text and "There was an error when executing cell" not in text
+
+
+def test_uploaded_photo_gets_grasps_and_alphas(instructor):
+    shown = upload(instructor, "table.png", _png(render_scene(5).rgb))
+    assert shown.inner_text().startswith("'table.png': 640 x 480 px; decoded and answered by both AGNs in")
+    expect(instructor.locator("img.agn-demo-grasps")).to_have_count(2)  # one per AGN
+    expect(instructor.locator("img.agn-demo-alpha")).to_have_count(4)  # α2 and α1 of each
+    widths = instructor.eval_on_selector_all(
+        "img.agn-demo-grasps, img.agn-demo-alpha", "images => images.map(i => i.complete && i.naturalWidth)"
+    )
+    assert widths == [640] * 6  # decoded by the browser, at the photo's size
+    assert "Traceback" not in instructor.locator("body").inner_text()
+
+
+@pytest.mark.parametrize(
+    "name, content, expected",
+    [
+        ("broken.png", b"\x89PNG\r\n\x1a\n not really a PNG", "'broken.png' is a damaged PNG file"),
+        # 12 MB: more than Tornado lets through a websocket by default (10 MiB); the server raises that limit
+        ("big.jpg", b"\xff\xd8\xff" + bytes(12_000_000), "'big.jpg' is a damaged JPEG file"),
+    ],
+)
+def test_bad_upload_gets_one_red_line(instructor, name, content, expected):
+    upload(instructor, "first.png", _png(render_scene(6).rgb))  # a good result first: the bad one must replace it
+    expect(instructor.locator("img.agn-demo-grasps")).to_have_count(2)
+    line = upload(instructor, name, content).locator("span")
+    assert line.inner_text().startswith(expected) and "expected" in line.inner_text()
+    assert "\n" not in line.inner_text()  # one line
+    assert line.evaluate("span => getComputedStyle(span).color") == ERROR_RGB
+    expect(instructor.locator("img.agn-demo-grasps, img.agn-demo-alpha")).to_have_count(0)  # the old ones are gone
+    assert "Traceback" not in instructor.locator("body").inner_text()
