@@ -22,12 +22,16 @@ import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from queue import Empty
 from types import SimpleNamespace
 
 import cv2
 import ipywidgets as widgets
 import matplotlib
 import numpy as np
+from jupyter_client.asynchronous import AsyncKernelClient
+from jupyter_client.channels import AsyncZMQSocketChannel
+from traitlets import Type
 from traitlets.config import Config
 
 from . import checks
@@ -60,6 +64,7 @@ ACCEPT = ".png,.jpg,.jpeg,image/png,image/jpeg"
 CHECKPOINTS = {"AGN (paper)": "agn", "AGN (α-supervised)": "agn_att"}
 
 PAGE = Path(__file__).parent / "pages" / "instructor.ipynb"
+OFFLINE_TEMPLATE = Path(__file__).parent / "pages" / "offline"  # Voilà's page template, minus its CDN links
 DEFAULT_PORT = 8866  # Voilà's usual port
 #: An upload reaches the kernel as one websocket message, and Tornado refuses messages over
 #: 10 MiB by default (the page would just stop answering). With this limit, every file up to
@@ -416,6 +421,35 @@ def choose_port(port: int | None = None) -> int:
     )
 
 
+class PatientChannel(AsyncZMQSocketChannel):
+    """A kernel channel that looks at its socket again every second while it waits for a message.
+
+    Why: with this kit's pinned pyzmq / jupyter_client, an asyncio wait on a kernel socket
+    sometimes misses the wake-up of a message that has already arrived. Voilà then waits
+    forever for the reply to one of the page's cells (in practice the last), and the page
+    never finishes loading (measured on a busy 2-core machine: 2 to 5 page loads in 10;
+    with this channel, none in 32). Waiting in 1-second slices checks the socket again, so
+    a missed wake-up costs at most a second.
+    """
+
+    async def get_msg(self, timeout: float | None = None) -> dict:
+        """The next message, waiting at most ``timeout`` seconds (None: as long as it takes)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            wait = 1.0 if deadline is None else min(1.0, max(0.0, deadline - time.monotonic()))
+            if await self.socket.poll(int(wait * 1000)):
+                return await self._recv()
+            if deadline is not None and time.monotonic() >= deadline:
+                raise Empty
+
+
+class PatientKernelClient(AsyncKernelClient):
+    """The kernel client Voilà runs the page's cells with: :class:`PatientChannel` for replies and outputs."""
+
+    shell_channel_class = Type(PatientChannel)
+    iopub_channel_class = Type(PatientChannel)
+
+
 def serve(port: int | None = None, open_browser: bool = True) -> None:
     """Serve the instructor page with Voilà at ``http://127.0.0.1:PORT/`` until Ctrl+C.
 
@@ -431,5 +465,9 @@ def serve(port: int | None = None, open_browser: bool = True) -> None:
     config.Voila.tornado_settings = {"websocket_max_message_size": WEBSOCKET_LIMIT}
     config.MappingKernelManager.cull_idle_timeout = CLOSED_PAGE_TIMEOUT
     config.MappingKernelManager.cull_interval = 60
+    config.AsyncKernelManager.client_class = f"{__name__}.PatientKernelClient"
     argv = [str(PAGE), f"--port={port}", "--Voila.ip=127.0.0.1", "--show_tracebacks=False"]
-    voila.launch_instance(argv=argv + ([] if open_browser else ["--no-browser"]), config=config)
+    app = voila.instance(config=config)
+    app.initialize(argv + ([] if open_browser else ["--no-browser"]))
+    app.template_paths.insert(0, str(OFFLINE_TEMPLATE))  # found before Voilà's own page template
+    app.start()

@@ -1,13 +1,18 @@
 """The instructor page's logic (agn_lite/demo.py): uploads to grasps and α, bad uploads to one clear line."""
 
+import asyncio
 import datetime
 import socket
 import struct
 import sys
+from queue import Empty
 
 import cv2
 import numpy as np
 import pytest
+import zmq
+import zmq.asyncio
+from jupyter_client.session import Session
 
 from agn_lite import demo
 from agn_lite.checkpoint import pretrained_path, read_checkpoint
@@ -184,6 +189,28 @@ def test_explorers_on_a_small_folder(models, tiny_dataset, monkeypatch):
     tab = demo.attention_view(models, data)
     assert tab.titles == tuple(demo.CHECKPOINTS) and len(tab.children) == 2
     assert demo.metric_view(data) is not None
+
+
+def test_patient_channel_waits_returns_and_times_out():
+    """The server's kernel channel (see demo.PatientChannel) keeps get_msg's contract."""
+    context = zmq.asyncio.Context()
+    receiver, sender = context.socket(zmq.PAIR), zmq.Context.instance().socket(zmq.PAIR)
+    sender.connect(f"tcp://127.0.0.1:{receiver.bind_to_random_port('tcp://127.0.0.1')}")
+    session = Session()
+    channel = demo.PatientChannel(receiver, session)
+
+    async def exchange():
+        with pytest.raises(Empty):
+            await channel.get_msg(timeout=0.2)
+        asyncio.get_running_loop().call_later(1.5, session.send, sender, "status", {"execution_state": "idle"})
+        return await channel.get_msg()  # no timeout: waits over more than one 1-second slice
+
+    try:
+        assert asyncio.run(exchange())["content"] == {"execution_state": "idle"}
+    finally:
+        receiver.close(linger=0)
+        sender.close(linger=0)
+        context.term()
 
 
 def test_demo_without_voila_says_how_to_install_it(capsys, monkeypatch):

@@ -126,6 +126,11 @@ def demo_page(demo_server, chromium):
     """The instructor page open in a browser tab, every widget rendered."""
     context = chromium.new_context(viewport={"width": 1300, "height": 1000})
     page = context.new_page()
+    page.outside_requests = []  # the page must work without internet: anything not from the server is listed
+    page.on(
+        "request",
+        lambda r: None if r.url.startswith((demo_server.url, "data:")) else page.outside_requests.append(r.url),
+    )
     page.set_default_timeout(60_000)
     page.server = demo_server
     try:
@@ -175,6 +180,10 @@ def test_page_shows_upload_and_both_explorers(instructor):
     text = instructor.locator("body").inner_text()
     assert "8 held-out test images" in text  # quick mode
     assert "Traceback" not in text and "There was an error when executing cell" not in text
+
+
+def test_page_needs_no_internet(instructor):
+    assert instructor.outside_requests == []
 
 
 def test_uploaded_photo_gets_grasps_and_alphas(instructor):
