@@ -70,7 +70,7 @@ DEFAULT_PORT = 8866  # Voilà's usual port
 #: 10 MiB by default (the page would just stop answering). With this limit, every file up to
 #: it reaches the checks below and gets a clear message, including one over MAX_BYTES.
 WEBSOCKET_LIMIT = 256 * 2**20
-#: Every page load starts a kernel (about 200 MB), and Voilà keeps it after its tab is closed: shut those
+#: Every page load starts a kernel (about 600 MB), and Voilà keeps it after its tab is closed: shut those
 #: down after this many idle seconds. A kernel with its page still open is never shut down.
 CLOSED_PAGE_TIMEOUT = 600
 ERROR_COLOUR = "#d62728"
