@@ -267,6 +267,7 @@ def _picture(rgb: np.ndarray, caption: str, css_class: str) -> widgets.VBox:
 
 
 def _alpha_caption(gate: int, alpha: np.ndarray) -> str:
+    """What an α picture shows, in words: the gate, its grid and the range its colours span."""
     return (
         f"α{gate}, {GATES[gate]}: {alpha.shape[1]} x {alpha.shape[0]} cells, {alpha.min():.2f} (dark) "
         f"to {alpha.max():.2f} (bright), mean {alpha.mean():.2f}"

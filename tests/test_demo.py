@@ -19,6 +19,7 @@ from agn_lite.checkpoint import pretrained_path, read_checkpoint
 from agn_lite.cli import main
 from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp
+from agn_lite.inference import GraspDetector
 from agn_lite.synthetic import render_scene
 
 
@@ -36,7 +37,7 @@ def models():
 
 @pytest.fixture(scope="module")
 def detectors(models):
-    return {name: demo.GraspDetector(model, "rgb") for name, model in models.items()}
+    return {name: GraspDetector(model, "rgb") for name, model in models.items()}
 
 
 @pytest.fixture(scope="module")

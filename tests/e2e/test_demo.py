@@ -1,8 +1,9 @@
 """The instructor page in a real browser: ``python -m agn_lite demo`` served by Voilà, driven by headless Chromium.
 
 Self-contained: this file starts its own server (a subprocess on a free port, quick
-mode, private Jupyter folders) and its own browser; it uses nothing from conftest.py or
-the JupyterLab harness. It checks what a teacher would see: the widgets render, an
+mode, private Jupyter folders) and its own browser, and uses nothing from the JupyterLab
+harness (only the session's browser fixture, when the JupyterLab tests already started one:
+Playwright's sync API cannot run twice in one process). It checks what a teacher would see: the widgets render, an
 uploaded photo gets its grasp overlays and α images, and a bad upload gets one red line
 instead of a traceback. Skips with one line when Chromium or Voilà is missing.
 """
@@ -48,12 +49,14 @@ def _missing() -> str | None:
 
 
 def _free_port() -> int:
+    """A TCP port nobody listens on right now."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
 def _png(rgb) -> bytes:
+    """An RGB image as the bytes of a PNG file."""
     return cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))[1].tobytes()
 
 
@@ -163,7 +166,10 @@ def _keep_evidence(page, name: str) -> None:
 
 
 def upload(page, name: str, content: bytes, mime: str = "image/png"):
-    """Click the page's upload button and choose one file, as a teacher would; return the page's message once it names the file."""
+    """Click the page's upload button and choose one file, as a teacher would.
+
+    Returns the page's message line once it names the file (the kernel has answered).
+    """
     with page.expect_file_chooser() as chooser:
         page.locator(".widget-upload").click()
     chooser.value.set_files({"name": name, "mimeType": mime, "buffer": content})
