@@ -55,16 +55,18 @@ def _train(args):
     config.validate()  # before the synthetic set may be generated
     config.data = _data_dir(args.data)
     # k-fold cross-validation: one run per fold, OUT/fold1 ... OUT/foldK, each tested on its own fold
-    runs = [(config, Path(args.out))] if not args.folds else [
-        (dataclasses.replace(config, fold=k), Path(args.out) / f"fold{k + 1}") for k in range(args.folds)]
+    runs = (
+        [(config, Path(args.out))]
+        if not args.folds
+        else [(dataclasses.replace(config, fold=k), Path(args.out) / f"fold{k + 1}") for k in range(args.folds)]
+    )
     for run_config, out in runs:
         if args.folds:
             print(f"fold {run_config.fold + 1} of {args.folds} -> {out}")
         history = train(run_config, out, device=args.device, resume=args.resume, overwrite=args.overwrite)
         if history.get("best_epoch"):
             best = history["epochs"][history["best_epoch"] - 1]
-            print(f"best epoch {best['epoch']}: validation accuracy {best['val_accuracy']:.3f}; "
-                  f"checkpoints in {out}")
+            print(f"best epoch {best['epoch']}: validation accuracy {best['val_accuracy']:.3f}; checkpoints in {out}")
     if args.folds:
         print(f"accuracy over the folds: python -m agn_lite evaluate --checkpoint {Path(args.out)}/fold*/best.pt")
 
@@ -82,8 +84,10 @@ def _evaluate(args):
         print(json.dumps(summaries[0] if over is None else {"runs": summaries, "over_runs": over}))
         return
     for summary in summaries:
-        print(f"{summary['checkpoint']}: {summary['model']} ({summary['input']}) on {summary['n_images']} images: "
-              f"{summary['split']}; crop {args.crop}")
+        print(
+            f"{summary['checkpoint']}: {summary['model']} ({summary['input']}) on {summary['n_images']} images: "
+            f"{summary['split']}; crop {args.crop}"
+        )
         for j, acc in summary["accuracy"].items():
             print(f"  Jaccard > {j}, angle <= {args.angle:g} deg: {100 * acc:5.1f}%")
         print(f"  point metric (centre within 20 px): {100 * summary['point_accuracy']:.1f}%")
@@ -106,55 +110,88 @@ def _evaluate_one(checkpoint, args, device) -> dict:
     if subset == "test":
         samples = held_out_samples(config, data)
         if not samples:
-            raise InputError(f"'{checkpoint}' was trained without a test split (--test-fraction 0): "
-                             f"evaluate it on other data with --data DIR --subset all")
-        split = (f"test split of the checkpoint's run ({config.get('split_description', config.get('split'))})"
-                 if trained_on is not None and same else
-                 f"split of {data} made with the checkpoint's split settings, not its run's test split "
-                 f"({'it does not record its training data' if same else f'it was trained on {trained_on}'})")
+            raise InputError(
+                f"'{checkpoint}' was trained without a test split (--test-fraction 0): "
+                f"evaluate it on other data with --data DIR --subset all"
+            )
+        split = (
+            f"test split of the checkpoint's run ({config.get('split_description', config.get('split'))})"
+            if trained_on is not None and same
+            else f"split of {data} made with the checkpoint's split settings, not its run's test split "
+            f"({'it does not record its training data' if same else f'it was trained on {trained_on}'})"
+        )
     else:
         samples = find_cornell_samples(data)
         split = f"all {len(samples)} samples in {data}" + (
-            "" if trained_on is None else " (the checkpoint's training images included)" if same
-            else f" (the checkpoint was trained on {trained_on})")
+            ""
+            if trained_on is None
+            else " (the checkpoint's training images included)"
+            if same
+            else f" (the checkpoint was trained on {trained_on})"
+        )
     dataset = GraspDataset(samples, config.get("output_size", 224), config["input"], args.crop)
     result = evaluate_model(model, dataset, jaccards=args.jaccard, angle_tol_deg=args.angle)
-    return {"model": config["model"], "input": config["input"], "checkpoint": str(checkpoint),
-            "data": data, "trained_on": trained_on, "subset": subset, "split": split, "crop": args.crop,
-            "n_images": result["n_images"], "accuracy": result["accuracy"],
-            "point_accuracy": result["point_accuracy"], "mean_iou": result["mean_iou"],
-            "angle_tol_deg": args.angle}
+    return {
+        "model": config["model"],
+        "input": config["input"],
+        "checkpoint": str(checkpoint),
+        "data": data,
+        "trained_on": trained_on,
+        "subset": subset,
+        "split": split,
+        "crop": args.crop,
+        "n_images": result["n_images"],
+        "accuracy": result["accuracy"],
+        "point_accuracy": result["point_accuracy"],
+        "mean_iou": result["mean_iou"],
+        "angle_tol_deg": args.angle,
+    }
 
 
 def _predict(args):
     checks.count(args.n, "--n")
     if args.out:  # never over an input, never over an existing file unless asked
-        checks.output_file(args.out, "--out", inputs=(args.image, args.depth), overwrite=args.overwrite,
-                           suffixes=IMAGE_SUFFIXES)
+        checks.output_file(
+            args.out, "--out", inputs=(args.image, args.depth), overwrite=args.overwrite, suffixes=IMAGE_SUFFIXES
+        )
     checkpoint = args.checkpoint or pretrained_path("agn", "rgb")
     detector = GraspDetector.from_checkpoint(checkpoint)
     if detector.input != "rgb" and not args.depth:
         raise InputError(f"'{checkpoint}' takes {detector.input} input: pass the depth image with --depth")
     if detector.input == "rgb" and args.depth:
-        raise InputError(f"'{checkpoint}' takes rgb input only, but --depth was given: "
-                         f"use a depth or rgbd checkpoint, or leave out --depth")
+        raise InputError(
+            f"'{checkpoint}' takes rgb input only, but --depth was given: "
+            f"use a depth or rgbd checkpoint, or leave out --depth"
+        )
     rgb, depth = load_images(args.image if detector.input != "depth" else None, args.depth)
     grasps = detector(rgb, depth, n=args.n)
     if args.out:
         canvas = rgb if rgb is not None else depth_to_rgb(depth)
-        encoded, image = cv2.imencode(Path(args.out).suffix.lower(),
-                                      cv2.cvtColor(draw_grasps(canvas, grasps), cv2.COLOR_RGB2BGR))
+        encoded, image = cv2.imencode(
+            Path(args.out).suffix.lower(), cv2.cvtColor(draw_grasps(canvas, grasps), cv2.COLOR_RGB2BGR)
+        )
         if not encoded:
             raise InputError(f"--out '{args.out}': OpenCV cannot write this image format (use .png)")
         atomic_write(args.out, lambda f: f.write(image.tobytes()))
-    rows = [{"x": g.x, "y": g.y, "angle_deg": round(g.angle * 180 / 3.141592653589793, 2), "width": g.width,
-             "length": g.length, "quality": g.quality} for g in grasps]
+    rows = [
+        {
+            "x": g.x,
+            "y": g.y,
+            "angle_deg": round(g.angle * 180 / 3.141592653589793, 2),
+            "width": g.width,
+            "length": g.length,
+            "quality": g.quality,
+        }
+        for g in grasps
+    ]
     if args.json:
         print(json.dumps({"image": args.image, "grasps": rows}))
     else:
         for i, r in enumerate(rows, 1):
-            print(f"grasp {i}: centre ({r['x']:.0f}, {r['y']:.0f}) px, angle {r['angle_deg']:.1f} deg, "
-                  f"width {r['width']:.1f} px, quality {r['quality']:.2f}")
+            print(
+                f"grasp {i}: centre ({r['x']:.0f}, {r['y']:.0f}) px, angle {r['angle_deg']:.1f} deg, "
+                f"width {r['width']:.1f} px, quality {r['quality']:.2f}"
+            )
         if not rows:
             print("no grasp above the quality threshold")
         if args.out:
@@ -183,6 +220,13 @@ def _reproduce(args):
 
 def _doctor(args):
     doctor()
+
+
+def _demo(args):
+    """Serve the instructor page with Voila (see agn_lite/demo.py)."""
+    from .demo import serve
+
+    serve(port=args.port, open_browser=not args.no_browser)
 
 
 def _text(value: str) -> str:
@@ -228,8 +272,9 @@ def _add_train_flags(parser: argparse.ArgumentParser) -> None:
     for name, help_text in TRAIN_FLAGS.items():
         default = None if fields[name].default is dataclasses.MISSING else fields[name].default  # data: optional
         kind = _text if default is None or isinstance(default, str) else type(default)  # None: a path
-        parser.add_argument("--" + name.replace("_", "-"), type=kind, default=default, choices=CHOICES.get(name),
-                            help=help_text)
+        parser.add_argument(
+            "--" + name.replace("_", "-"), type=kind, default=default, choices=CHOICES.get(name), help=help_text
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -251,13 +296,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_train)
 
     p = sub.add_parser("evaluate", help="rectangle-metric accuracy of a checkpoint")
-    p.add_argument("--checkpoint", type=_text, nargs="+", required=True,
-                   help="one or more checkpoints (e.g. RUN/fold*/best.pt): several get mean ± spread")
-    p.add_argument("--data", type=_text,
-                   help="Cornell-format folder (default: the checkpoint's training data, else the synthetic set)")
-    p.add_argument("--subset", choices=["test", "all"],
-                   help="test: the checkpoint run's held-out test split; all: every sample in --data "
-                        "(default: test on the checkpoint's own data, all on other data)")
+    p.add_argument(
+        "--checkpoint",
+        type=_text,
+        nargs="+",
+        required=True,
+        help="one or more checkpoints (e.g. RUN/fold*/best.pt): several get mean ± spread",
+    )
+    p.add_argument(
+        "--data",
+        type=_text,
+        help="Cornell-format folder (default: the checkpoint's training data, else the synthetic set)",
+    )
+    p.add_argument(
+        "--subset",
+        choices=["test", "all"],
+        help="test: the checkpoint run's held-out test split; all: every sample in --data "
+        "(default: test on the checkpoint's own data, all on other data)",
+    )
     p.add_argument("--jaccard", type=float, nargs="+", default=list(JACCARDS))
     p.add_argument("--angle", type=float, default=ANGLE_TOLERANCE_DEG, help="angle tolerance in degrees")
     p.add_argument("--crop", choices=CROPS, default=TrainConfig.crop)
@@ -283,8 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_bench)
 
     p = sub.add_parser("reproduce", help="the main job: train, evaluate and benchmark; write a report")
-    p.add_argument("--data", type=_text,
-                   help="Cornell-format folder (default: the synthetic set, generated if missing)")
+    p.add_argument(
+        "--data", type=_text, help="Cornell-format folder (default: the synthetic set, generated if missing)"
+    )
     p.add_argument("--quick", action="store_true", help="a 2-minute version")
     p.add_argument("--out", type=_text, default="runs/reproduce")
     p.add_argument("--device", type=_text, default="auto")
@@ -292,6 +349,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("doctor", help="print the versions that matter for widgets and what to do")
     p.set_defaults(run=_doctor)
+
+    p = sub.add_parser("demo", help="the instructor page (Voila, this machine): a photo upload and the explorers")
+    p.add_argument("--port", type=int, help="default 8866, or a free port when 8866 is taken")
+    p.add_argument("--no-browser", action="store_true", help="only print the page's address (tests, headless)")
+    p.set_defaults(run=_demo)
     return parser
 
 
@@ -310,7 +372,8 @@ def main(argv=None) -> int:
             print(f"error: {e}".replace("\n", " "), file=sys.stderr)
             return 2
         except KeyboardInterrupt:
-            print("\ninterrupted (checkpoints written so far are complete; 'train --resume' continues)",
-                  file=sys.stderr)
+            print(
+                "\ninterrupted (checkpoints written so far are complete; 'train --resume' continues)", file=sys.stderr
+            )
             return 130
     return 0

@@ -62,9 +62,9 @@ def _read_image(path, flags) -> np.ndarray:
         raise InputError(f"cannot read '{path}' ({e.strerror})") from None
     if data.size == 0:
         raise InputError(f"cannot decode '{path}': the file is empty (0 bytes)")
-    image, as_is = _decode(data, flags), None
+    image, as_is = decode_image(data, flags), None
     if image is None and flags != cv2.IMREAD_UNCHANGED:
-        as_is = _decode(data, cv2.IMREAD_UNCHANGED)  # an image after all, just not a colour one?
+        as_is = decode_image(data, cv2.IMREAD_UNCHANGED)  # an image after all, just not a colour one?
     if as_is is not None:
         raise InputError(
             f"'{path}' is not an 8-bit colour image: it holds {as_is.dtype} values of shape "
@@ -75,7 +75,7 @@ def _read_image(path, flags) -> np.ndarray:
     return image
 
 
-def _decode(data: np.ndarray, flags) -> np.ndarray | None:
+def decode_image(data: np.ndarray, flags) -> np.ndarray | None:
     """``cv2.imdecode``, quietly: ``None`` for data that is not an image of that kind."""
     try:
         with _quiet_decoders():
