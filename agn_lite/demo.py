@@ -40,7 +40,6 @@ from .config import quick
 from .data import preprocess
 from .errors import InputError
 from .inference import GraspDetector, network_stride
-
 from .interactive import attention_explorer, metric_explorer
 from .lesson_data import collect, held_out_dataset
 from .plotting import draw_grasps
