@@ -22,7 +22,7 @@ import numpy as np
 
 from . import checks
 from .errors import InputError
-from .grasp import Grasp, polygon_mask, wrap_angle
+from .grasp import Grasp, polygon_mask
 
 WIDTH_SCALE = 150.0  # px: widths are stored as width / WIDTH_SCALE, clipped to [0, 1]
 MIN_WIDTH = 1.0  # px: the narrowest decoded opening (a Grasp needs a width above 0)
@@ -102,7 +102,8 @@ def decode(q, cos2, sin2, width, sigma_quality: float = 2.0, sigma_angle: float 
     cos2 = _blur(np.asarray(cos2, np.float32), sigma_angle)
     sin2 = _blur(np.asarray(sin2, np.float32), sigma_angle)
     width_px = _blur(np.asarray(width, np.float32), sigma_width) * np.float32(WIDTH_SCALE)
-    angle = wrap_angle(0.5 * np.arctan2(sin2, cos2)).astype(np.float32)  # atan2 gives +pi at sin = +0, cos < 0
+    angle = 0.5 * np.arctan2(sin2, cos2)
+    angle[angle >= np.float32(np.pi / 2)] = np.float32(-np.pi / 2)  # atan2 gives +pi at sin = +0, cos < 0
     return q, angle, np.clip(width_px, MIN_WIDTH, WIDTH_SCALE)
 
 

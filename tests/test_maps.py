@@ -97,5 +97,6 @@ def test_decoded_angles_keep_the_convention():
     # cos 2theta = -1, sin 2theta = +0: atan2 gives +pi, half of it +pi/2, outside [-pi/2, pi/2).
     q, cos2, sin2, width = np.ones((3, 3)), -np.ones((3, 3)), np.zeros((3, 3)), np.full((3, 3), 0.2)
     _, angle, _ = decode(q, cos2, sin2, width, sigma_angle=0)
-    assert angle.dtype == np.float32 and np.all((angle >= -np.pi / 2) & (angle < np.pi / 2))
+    half = np.float32(np.pi / 2)  # the maps are float32: the convention's ends in float32
+    assert angle.dtype == np.float32 and np.all((angle >= -half) & (angle < half))
     assert np.allclose(angle, -np.pi / 2)  # the same grasp, written the convention's way
