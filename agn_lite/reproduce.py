@@ -47,7 +47,7 @@ from .device import resolve_device, use_threads  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .evaluate import evaluate_model  # noqa: E402
 from .lesson_data import collect  # noqa: E402
-from .over_seeds import compare_runs, summarise_runs  # noqa: E402
+from .over_seeds import RUN_LABELS, compare_runs, summarise_runs  # noqa: E402
 from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa: E402
 from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
 from .train import TrainConfig, train  # noqa: E402
@@ -59,7 +59,7 @@ MODELS = {
     "agn+att": dict(model="agn", attention_loss=0.5),
     "ggcnn": dict(model="ggcnn"),
 }
-LABELS = {"fcn": "FCN", "agn": "AGN", "agn+att": "AGN+att (kit extension)", "ggcnn": "GG-CNN"}
+LABELS = RUN_LABELS | {"agn+att": "AGN+att (kit extension)"}  # the report says which row is not the paper's
 # Full: the training defaults for FCN and AGN. Quick: a ~2-minute smoke test, not a result.
 BUDGETS = {
     "full": dict(
@@ -294,7 +294,7 @@ def _figures(out_dir: Path, histories: dict, jobs: dict) -> None:
     plot_comparison(data.images, data.truths, data.outputs)
     plt.gcf().savefig(out_dir / "grasp_maps.png", dpi=90, bbox_inches="tight")
     plt.close("all")
-    gated = {LABELS[n].split(" (")[0]: models[n] for n in ("agn", "agn+att")}
+    gated = {RUN_LABELS[n]: models[n] for n in ("agn", "agn+att")}
     fig = draw_attention_grid(gated, data, count=len(dataset), opacity=0.5, stretch=False)  # α on one 0..1 scale
     fig.savefig(out_dir / "attention.png", dpi=90, bbox_inches="tight")
     plt.close("all")
