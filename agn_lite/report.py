@@ -1,0 +1,167 @@
+"""The ``reproduce`` report: its results.json as Markdown, the paper's tables beside the measured ones.
+
+Every number comes from the results dict (:func:`agn_lite.reproduce.reproduce` writes
+both); accuracies over seeds are printed as ``mean ± sd (min–max)``.
+"""
+
+from __future__ import annotations
+
+from . import paper
+from .data import CROPS
+from .over_seeds import RUN_LABELS
+
+#: How the report and its figures name the runs: it says which row is not the paper's method.
+LABELS = RUN_LABELS | {"agn+att": "AGN+att (kit extension)"}
+
+
+def _cell(s: dict) -> str:
+    """``mean ± sd (min–max)`` of one accuracy over seeds; the plain value for a single run."""
+    if s["n"] == 1:
+        return f"{s['mean']:.1f}"
+    return f"{s['mean']:.1f} ± {s['sd']:.1f} ({s['min']:.0f}–{s['max']:.0f})"
+
+
+def _pct(x) -> str:
+    return "–" if x is None else f"{x:.1f}"
+
+
+def markdown_report(results: dict) -> str:
+    """``report.md`` from a ``reproduce`` results.json: the measured tables beside the paper's, over seeds."""
+    cols = paper.JACCARDS
+    budget, split, summary, runs = results["budget"], results["split"], results["summary"], results["runs"]
+    config = (
+        results["configs"]["agn_seed0"]
+        if "agn_seed0" in results["configs"]
+        else next(iter(results["configs"].values()))
+    )
+    n_test = split["n_test"]
+    head = "| method | source | " + " | ".join(f"J > {j:.2f}" for j in cols) + " |"
+    rule = "|" + "---|" * (len(cols) + 2)
+    seeds = ", ".join(str(s) for s in budget["seeds"])
+    lines = [
+        "# AGN-lite reproduction report",
+        "",
+        f"Data: `{results['data']}`. {split['description']} split: {split['n_train']} training, "
+        f"{split['n_val']} validation (model selection), {n_test} test images (reported below, never used for "
+        f"selection); one test image is {100 / max(n_test, 1):.1f} percentage points.",
+        f"Budget: {config['epochs']} epochs x {config['batches_per_epoch']} batches of {config['batch_size']} "
+        f"augmented {config['output_size']} x {config['output_size']} crops for FCN, AGN and AGN+att alike, "
+        f"seeds {seeds} each; **GG-CNN: seed {budget['ggcnn_seeds'][0]} only, {budget['ggcnn_batches_per_epoch']} "
+        "batches per epoch** (it is ~12x slower per step on a CPU), so its numbers are a lower bound. "
+        f"Adam lr {config['lr']:g}, {config['schedule']} schedule, positive-pixel loss weight "
+        f"{config['positive_weight']:g}."
+        + (" **QUICK MODE: a smoke test, not a result.**" if results["quick"] else ""),
+        "Rectangle metric: top-1 grasp, angle within 30 deg and IoU strictly above the threshold.",
+        "Measured cells: mean ± standard deviation over the seeds, (min–max) in brackets.",
+        "",
+        "**Paper** rows are copied from the paper (Cornell, image-wise). **Measured** rows were measured "
+        "here by this run on the data above; they are not comparable to the paper's dataset.",
+        "",
+        "## Table I: accuracy (%) at each Jaccard threshold",
+        "",
+        head,
+        rule,
+    ]
+    for method, row in paper.TABLE_I.items():
+        lines.append(f"| {method} | paper | " + " | ".join(_pct(v) for v in row) + " |")
+    for crop, note in (
+        ("gt_centre", "crop on labels (standard, leaks position)"),
+        ("image_centre", "image-centred crop"),
+    ):
+        for model in summary:
+            s = summary[model][crop]
+            lines.append(
+                f"| {LABELS[model]} | measured, {note}, {s['0.25']['n']} seed(s) | "
+                + " | ".join(_cell(s[f"{j:.2f}"]) for j in cols)
+                + " |"
+            )
+    if results["label_ceiling"]:
+        c = results["label_ceiling"]
+        lines += [
+            "",
+            f"**How high can any model get here?** The synthetic labeller marks a random sample of each "
+            f"object's feasible grasps, so a well-placed grasp can miss every label. Redrawing the test "
+            f"images' labels (`agn_lite.synthetic.label_ceiling`): the single most often labelled grasp per "
+            f"image scores between {c['lower']:.1f}% (chosen on some redraws, scored on others) and "
+            f"{c['upper']:.1f}% (chosen and scored on the same) at J > 0.25.",
+        ]
+    lines += [
+        "",
+        "## Does attention help here?",
+        "",
+        *[f"- {crop}: {results['agn_vs_fcn'][crop]}" for crop in CROPS],
+        "",
+        "A difference counts as beyond the spread only when every seed of one model beats every seed "
+        "of the other; with a few seeds and "
+        f"{n_test} test images, anything less is noise.",
+        "",
+        "## What the gates attend to",
+        "",
+        "Mean α on the pixels inside the positive labels and elsewhere, over the test images (gt_centre "
+        "crops); ratio > 1: the gate passes more where the grasps are. AGN+att is trained with the kit's "
+        "attention loss (an extension, not the paper's method). *Gates α := mean*: every α replaced by "
+        'its own mean over the image -- the same overall scaling with no "where" left (the fair '
+        "ablation); *α := 1*: the gates switched off, which also rescales the features.",
+        "",
+        "| run | gate 1 inside / elsewhere (ratio) | gate 2 inside / elsewhere (ratio) | accuracy J>0.25 "
+        "| gates α := mean | gates α := 1 |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, run in runs.items():
+        if "alpha" not in run:
+            continue
+        g = [run["alpha"][f"gate{k}"] for k in (1, 2)]
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{x['inside']:.2f} / {x['elsewhere']:.2f} ({x['ratio']:.2f})" for x in g)
+            + f" | {100 * run['accuracy']['gt_centre']['accuracy']['0.25']:.1f}"
+            f" | {100 * run['gates_mean']['accuracy']['0.25']:.1f}"
+            f" | {100 * run['gates_ones']['accuracy']['0.25']:.1f} |"
+        )
+    speed, tspeed = results["speed"], results["training_speed"]
+    lines += [
+        "",
+        "## Table II: accuracy and speed",
+        "",
+        f"Speed measured here with `python -m agn_lite bench` on **{speed['device']}** (batch 1, 224 x 224, "
+        "median): end-to-end = preprocess + forward + post-processing. The paper's fps are on its GPU. "
+        "Accuracy: mean over the seeds, gt_centre.",
+        "",
+        "| method | source | accuracy (%) | fps | params | forward ms | post ms | end-to-end ms |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for method, (acc, fps) in paper.TABLE_II.items():
+        lines.append(f"| {method} | paper | {_pct(acc)} | {fps if fps is not None else '–'} | | | | |")
+    for model in ("fcn", "agn", "ggcnn"):
+        s, acc = speed["models"][model], summary[model]["gt_centre"]["0.25"]["mean"]
+        lines.append(
+            f"| {LABELS[model]} | measured | {acc:.1f} | {1000 / s['end_to_end_ms']:.1f} | {s['params']} "
+            f"| {s['forward_ms']:.2f} | {s['post_ms']:.2f} | {s['end_to_end_ms']:.2f} |"
+        )
+    lines += [
+        "",
+        f"Training (`python -m agn_lite bench --train`, {tspeed['device']}): "
+        f"{tspeed['steps_per_s']:.1f} steps/s at batch {tspeed['batch_size']}, data included.",
+        "",
+        "## Every run",
+        "",
+        "| run | " + " | ".join(f"gt J>{j:.2f}" for j in cols) + " | image-centred J>0.25 |",
+        "|" + "---|" * (len(cols) + 2),
+    ]
+    for name, run in runs.items():
+        acc = run["accuracy"]
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{100 * acc['gt_centre']['accuracy'][f'{j:.2f}']:.1f}" for j in cols)
+            + f" | {100 * acc['image_centre']['accuracy']['0.25']:.1f} |"
+        )
+    lines += [
+        "",
+        "## Figures",
+        "",
+        "- `curves.png`: training loss and validation accuracy per epoch, every run (the paper's Fig. 7)",
+        "- `grasp_maps.png`: FCN vs AGN quality maps and best grasps on test images, seed 0 (Fig. 3 vs Fig. 8)",
+        "- `attention.png`: α of both gates, AGN vs AGN+att, seed 0, on the absolute 0..1 scale",
+        "",
+    ]
+    return "\n".join(lines)
