@@ -1,6 +1,7 @@
 """The instructor page's logic (agn_lite/demo.py): uploads to grasps and α, bad uploads to one clear line."""
 
 import asyncio
+import concurrent.futures
 import datetime
 import socket
 import struct
@@ -207,7 +208,9 @@ def test_patient_channel_waits_returns_and_times_out():
         return await channel.get_msg()  # no timeout: waits over more than one 1-second slice
 
     try:
-        assert asyncio.run(exchange())["content"] == {"execution_state": "idle"}
+        # In a thread of its own: after the browser tests, Playwright's event loop runs in this one.
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:
+            assert pool.submit(asyncio.run, exchange()).result()["content"] == {"execution_state": "idle"}
     finally:
         receiver.close(linger=0)
         sender.close(linger=0)
