@@ -28,12 +28,12 @@ import numpy as np
 import torch
 
 from .attention import alpha_inside_outside, attention_maps, gate_mode
-from .checkpoint import WEIGHTS_DIR, load_history, load_model
+from .checkpoint import load_history, load_model, shipped_results
 from .data import GraspDataset, crop_transform, warp_crop
 from .evaluate import evaluate_model
 from .grasp import GraspRectangle, as_rectangle
 from .inference import grasps_from_output, predict_maps
-from .metrics import best_iou, match_table
+from .metrics import ANGLE_TOLERANCE_DEG, best_iou, match_table
 from .over_seeds import spread
 from .plotting import depth_to_rgb
 from .synthetic import ensure_dataset
@@ -167,7 +167,7 @@ def reproduced_gate_ablations(path=None, jaccard: str = "0.25") -> list[list]:
 
     The spread over seeds that notebook 04's single checkpoints cannot show.
     """
-    results = json.loads(Path(path or WEIGHTS_DIR / "reproduce_results.json").read_text())
+    results = json.loads(Path(path).read_text()) if path else shipped_results()
     rows = []
     for name, run in results["runs"].items():
         if "alpha" not in run:
@@ -178,7 +178,9 @@ def reproduced_gate_ablations(path=None, jaccard: str = "0.25") -> list[list]:
     return rows
 
 
-def explain(grasps, truths, jaccard: float = 0.25, angle_tol_deg: float = 30.0) -> tuple[bool, float, str]:
+def explain(
+    grasps, truths, jaccard: float = 0.25, angle_tol_deg: float = ANGLE_TOLERANCE_DEG
+) -> tuple[bool, float, str]:
     """Why an image passes or fails the rectangle metric: ``(passed, best_iou, reason)``.
 
     ``best_iou`` is :func:`agn_lite.metrics.best_iou`, the number the metric compares
