@@ -39,7 +39,7 @@ from .checkpoint import load_model, pretrained_path, read_checkpoint
 from .config import quick
 from .data import preprocess
 from .errors import InputError
-from .inference import GraspDetector, network_stride
+from .inference import GraspDetector, network_stride, pad_to_stride
 from .interactive import attention_explorer, metric_explorer
 from .lesson_data import collect, held_out_dataset
 from .plotting import draw_grasps
@@ -84,8 +84,7 @@ def photo_alphas(model, image: np.ndarray) -> dict:
     cut off again.
     """
     height, width = image.shape[:2]
-    stride = network_stride(model)
-    x = np.pad(preprocess(image), ((0, 0), (0, -height % stride), (0, -width % stride)), mode="edge")
+    x = pad_to_stride(preprocess(image), network_stride(model))
     _, alphas = attention_maps(model, x)
     kept = {}
     for gate, alpha in alphas.items():

@@ -11,7 +11,6 @@ import copy
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from .checkpoint import load_model
@@ -23,6 +22,12 @@ from .maps import decode, detect_grasps
 def network_stride(model: torch.nn.Module) -> int:
     """The factor the input sides must be divisible by (1 for models that take any size)."""
     return int(getattr(model, "stride", 1))
+
+
+def pad_to_stride(x: np.ndarray, stride: int) -> np.ndarray:
+    """A network input (C x H x W) edge-replicated at the bottom and right to sides divisible by ``stride``."""
+    height, width = x.shape[-2:]
+    return np.pad(x, ((0, 0), (0, -height % stride), (0, -width % stride)), mode="edge")
 
 
 def fold_batchnorm(model: torch.nn.Module) -> torch.nn.Module:
@@ -73,13 +78,10 @@ class GraspDetector:
 
     def maps(self, rgb=None, depth=None) -> np.ndarray:
         """The raw 4 x H x W network output for one full image."""
-        x = torch.from_numpy(preprocess(rgb, depth, self.input))[None]
+        x = preprocess(rgb, depth, self.input)
         height, width = x.shape[-2:]
-        stride = network_stride(self.model)
-        pad_h, pad_w = -height % stride, -width % stride
-        if pad_h or pad_w:
-            x = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate")
-        return predict_maps(self.model, x)[0, :, :height, :width]
+        padded = torch.from_numpy(pad_to_stride(x, network_stride(self.model)))[None]
+        return predict_maps(self.model, padded)[0, :, :height, :width]
 
     def __call__(self, rgb=None, depth=None, n: int = 1, **peak_options) -> list[Grasp]:
         return grasps_from_output(self.maps(rgb, depth), n=n, **peak_options)
