@@ -31,6 +31,7 @@ from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
 from .over_seeds import summarise_runs
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
+from .splits import split_description
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from .train import CHOICES, TrainConfig, held_out_samples, train
 
@@ -60,6 +61,8 @@ def _train(args):
         if not args.folds
         else [(dataclasses.replace(config, fold=k), Path(args.out) / f"fold{k + 1}") for k in range(args.folds)]
     )
+    if args.folds:
+        print(f"{args.folds} folds, {split_description(find_cornell_samples(config.data), config.split)}")
     for run_config, out in runs:
         if args.folds:
             print(f"fold {run_config.fold + 1} of {args.folds} -> {out}")

@@ -63,3 +63,21 @@ def evaluate_model(
         "crop": dataset.crop,
         "images": images,
     }
+
+
+def label_ceiling(dataset: GraspDataset, jaccard: float = JACCARDS[0]) -> float:
+    """The accuracy of a perfect network on ``dataset``: its own target maps, decoded as a network's output.
+
+    What no training can beat: a map holds one angle and width per pixel (overlapping
+    labels overwrite each other), decoding blurs and picks one peak, and the metric
+    gives the predicted rectangle a jaw of half its opening. ``reproduce`` reports it
+    for the test split (notebook 05).
+    """
+    if dataset.target_stride != 1 or dataset.augmentation is not None:
+        raise ValueError("the label ceiling needs full-resolution targets of an unaugmented dataset")
+    hits = []
+    for index in range(len(dataset)):
+        _, targets, corners = dataset[index]
+        grasps = grasps_from_output(targets.numpy())
+        hits.append(best_iou(grasps, [GraspRectangle(c) for c in corners.numpy()]) > jaccard)
+    return float(np.mean(hits))

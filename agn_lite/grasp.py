@@ -97,7 +97,7 @@ class Grasp:
         jaw = np.array([s, c]) * self.length / 2  # opening turned by 90 deg (clockwise on screen)
         centre = self.center
         corners = [centre - opening - jaw, centre + opening - jaw, centre + opening + jaw, centre - opening + jaw]
-        return GraspRectangle(np.array(corners))
+        return GraspRectangle(np.array(corners), _in_order=True)
 
 
 _NEXT = [1, 2, 3, 0]  # the corner after each corner
@@ -109,12 +109,14 @@ def _area(corners: np.ndarray) -> float:
     return float(abs(np.dot(x, y[_NEXT]) - np.dot(y, x[_NEXT])) / 2)
 
 
-def _corner_problem(corners: np.ndarray) -> str | None:
+def _corner_problem(corners: np.ndarray, check_order: bool = True) -> str | None:
     """Why (4, 2) ``corners`` cannot be a grasp rectangle, or None. A zero area is allowed here."""
     if not np.isfinite(corners).all():
         return "non-finite corners"
     if np.abs(corners).max() > MAX_COORDINATE:
         return f"corners beyond {MAX_COORDINATE:g} px"
+    if not check_order:
+        return None
     # Going around a convex quadrilateral, every corner turns the same way: the cross
     # products of consecutive edges share one sign. Crossing edges (corners listed out
     # of order) mix the signs.
@@ -141,14 +143,16 @@ class GraspRectangle:
     Introduced in notebook 01.
     """
 
-    def __init__(self, corners):
+    def __init__(self, corners, _in_order: bool = False):
+        # _in_order: the corners come from a valid rectangle or grasp by a map that keeps their order
+        # (an affine transform), so only finiteness needs checking (this runs for every label of every crop).
         try:
             corners = np.asarray(corners, dtype=float)
         except (TypeError, ValueError):
             raise InputError(f"a grasp rectangle needs 4 corners of (x, y) numbers, got {corners!r}") from None
         if corners.shape != (4, 2):
             raise InputError(f"a grasp rectangle needs 4 corners of (x, y), got an array of shape {corners.shape}")
-        problem = _corner_problem(corners)
+        problem = _corner_problem(corners, check_order=not _in_order)
         if problem:
             raise InputError(
                 f"a grasp rectangle needs 4 finite corners in order around it; got {problem}: {corners.tolist()}"
@@ -193,7 +197,7 @@ class GraspRectangle:
     def transformed(self, matrix) -> GraspRectangle:
         """This rectangle under a 2x3 affine pixel transform (as used by ``cv2.warpAffine``)."""
         matrix = np.asarray(matrix, dtype=float)
-        return GraspRectangle(self.corners @ matrix[:, :2].T + matrix[:, 2])
+        return GraspRectangle(self.corners @ matrix[:, :2].T + matrix[:, 2], _in_order=True)
 
     def scaled_width(self, factor: float) -> GraspRectangle:
         """The same rectangle with its opening scaled by ``factor`` about the centre, jaw unchanged."""

@@ -36,8 +36,14 @@ def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
 
     A difference counts as *beyond the spread* only when every run of one model beats
     every run of the other (min of one above max of the other); anything less is noise
-    at this number of runs.
+    at this number of runs. With fewer than 2 runs a side it gives no verdict.
     """
+    n = min(s["n"] for s in (*a.values(), *b.values()))
+    if n < 2:  # one run against one run is exactly the claim notebook 03 teaches never to make
+        return (
+            f"{name_a} vs {name_b}: no verdict from {n} run(s) a side; a spread needs at least 2 runs "
+            "of each (3 are better: seeds or folds)."
+        )
     parts = []
     for j in a:
         sa, sb = a[j], b[j]
@@ -48,7 +54,6 @@ def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
         else:
             verdict = "within the spread (no evidence either way)"
         parts.append(f"J {j}: {sa['mean']:.1f} vs {sb['mean']:.1f}, {verdict}")
-    n = min(s["n"] for s in (*a.values(), *b.values()))
     return f"{name_a} vs {name_b} over {n} run(s) each — " + "; ".join(parts) + "."
 
 

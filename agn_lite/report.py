@@ -75,16 +75,19 @@ def markdown_report(results: dict) -> str:
                 + " | ".join(_cell(s[f"{j:.2f}"]) for j in cols)
                 + " |"
             )
-    if results["label_ceiling"]:
+    if results.get("label_ceiling"):
         c = results["label_ceiling"]
         lines += [
             "",
-            f"**How high can any model get here?** The synthetic labeller marks a random sample of each "
-            f"object's feasible grasps, so a well-placed grasp can miss every label. Redrawing the test "
-            f"images' labels (`agn_lite.synthetic.label_ceiling`): the single most often labelled grasp per "
-            f"image scores between {c['lower']:.1f}% (chosen on some redraws, scored on others) and "
-            f"{c['upper']:.1f}% (chosen and scored on the same) at J > 0.25.",
+            "**How high can a perfect network get here?** The test images' own target maps, decoded as if "
+            "a network had predicted them (`agn_lite.evaluate.label_ceiling`), score "
+            + ", ".join(f"{c[crop]:.1f}% ({crop})" for crop in c)
+            + " at J > 0.25: what the map representation, the decoding and the metric allow.",
         ]
+    if results.get("paper_claims"):
+        lines += ["", "## The paper's claims, tested here (gt_centre crops)", ""]
+        lines += ["| claim | paper | measured here | verdict |", "|---|---|---|---|"]
+        lines += [f"| {r['claim']} | {r['paper']} | {r['kit']} | {r['verdict']} |" for r in results["paper_claims"]]
     lines += [
         "",
         "## Does attention help here?",

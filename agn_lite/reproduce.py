@@ -17,8 +17,8 @@ evaluated on the test split under both crop protocols; the report gives, per mod
 mean, standard deviation and range over the seeds, says in words whether AGN vs FCN is
 beyond that spread, measures what the gates attend to (α inside the labels vs
 elsewhere), runs the fair gates-off ablation, times inference and training and, on the
-kit's synthetic set, bounds what any model could score on its labels
-(:func:`~agn_lite.synthetic.label_ceiling`). Every number of the report is also in
+measures what a perfect network would score on the test labels
+(:func:`~agn_lite.evaluate.label_ceiling`). Every number of the report is also in
 ``results.json``. A run folder that holds a finished
 run is reused and an interrupted one resumes, so no work is lost.
 """
@@ -32,6 +32,7 @@ import os
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")  # the report is written to files, with or without a display
 
@@ -41,15 +42,16 @@ from tqdm.auto import tqdm  # noqa: E402
 from .attention import alpha_statistics, gate_mode  # noqa: E402
 from .bench import benchmark, training_speed  # noqa: E402
 from .checkpoint import load_model, read_checkpoint, write_json  # noqa: E402
+from .claims import paper_claims  # noqa: E402
 from .data import CROPS, GraspDataset  # noqa: E402
 from .device import resolve_device, use_threads  # noqa: E402
 from .errors import InputError  # noqa: E402
-from .evaluate import evaluate_model  # noqa: E402
+from .evaluate import evaluate_model, label_ceiling  # noqa: E402
 from .lesson_data import collect  # noqa: E402
 from .over_seeds import RUN_LABELS, compare_runs, summarise_runs  # noqa: E402
 from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa: E402
 from .report import LABELS, markdown_report  # noqa: E402
-from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
+from .synthetic import ensure_dataset  # noqa: E402
 from .train import TrainConfig, train  # noqa: E402
 
 #: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
@@ -67,7 +69,6 @@ BUDGETS = {
         ggcnn_batches_per_epoch=10,
         bench_runs=200,
         train_steps=60,
-        ceiling_resamples=20,
     ),
     "quick": dict(
         seeds=(0, 1),
@@ -75,13 +76,12 @@ BUDGETS = {
         ggcnn_batches_per_epoch=2,
         bench_runs=30,
         train_steps=10,
-        ceiling_resamples=2,
         epochs=3,
         batches_per_epoch=5,
         max_images=60,
     ),
 }
-_RUN_SETTINGS = ("seeds", "ggcnn_seeds", "ggcnn_batches_per_epoch", "bench_runs", "train_steps", "ceiling_resamples")
+_RUN_SETTINGS = ("seeds", "ggcnn_seeds", "ggcnn_batches_per_epoch", "bench_runs", "train_steps")
 
 
 def _jobs(data_dir: str, budget: dict) -> dict:
@@ -226,6 +226,11 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     _train_all(jobs, out_dir, device)
     histories = {name: json.loads(read_checkpoint(out_dir / name / "last.pt")["history"]) for name in jobs}
     runs = _evaluate_runs(jobs, out_dir)
+    for name, run in runs.items():  # the curves' summaries that the paper's claims are tested on
+        epochs = histories[name]["epochs"]
+        run["mean_train_loss"] = float(np.mean([e["train_loss"] for e in epochs]))
+        run["final_val_loss"] = epochs[-1]["val_loss"]
+        run["min_val_loss"] = min(e["val_loss"] for e in epochs)
     summary = {
         model: {
             crop: summarise_runs([r["accuracy"][crop] for n, r in runs.items() if _model_of(n) == model])
@@ -239,16 +244,8 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     train_speed = training_speed(device=device, steps=budget["train_steps"])
     _figures(out_dir, histories, jobs)
     first = histories[next(iter(jobs))]
-    marker = read_marker(Path(data_dir))  # the kit's synthetic set: how high can any model get on its labels?
-    ceiling = (
-        None
-        if marker is None
-        else label_ceiling(
-            [int(s.id) - FIRST_ID for s in next(iter(jobs.values())).splits()[2]],
-            seed=marker["seed"],
-            resamples=budget["ceiling_resamples"],
-        )
-    )
+    test_split = next(iter(jobs.values())).splits()[2]  # how high can a perfect network get on these labels?
+    ceiling = {crop: 100 * label_ceiling(GraspDataset(test_split, crop=crop, warn=False)) for crop in CROPS}
     results = {
         "data": data_dir,
         "quick": quick,
@@ -265,8 +262,9 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
         "agn_vs_fcn": comparison,
         "speed": speed,
         "training_speed": train_speed,
-        "label_ceiling": None if ceiling is None else {"lower": 100 * ceiling[0], "upper": 100 * ceiling[1]},
+        "label_ceiling": ceiling,
     }
+    results["paper_claims"] = paper_claims(results)
     write_json(out_dir / "results.json", results)
     report = out_dir / "report.md"
     report.write_text(markdown_report(results))

@@ -85,7 +85,7 @@ class TrainConfig:
     lr: float = 1e-3
     seed: int = 0  # initialisation, augmentation and batch order
     split_seed: int = 0  # which images are test / validation: the same for every ``seed``
-    split: str = "image"
+    split: str | None = None  # "image" or "object"; None: "object" with folds (hold objects out), else "image"
     test_fraction: float = 0.1
     val_fraction: float = 0.1
     folds: int = 0  # k > 0: k-fold cross-validation, the test split is fold number ``fold`` (replaces test_fraction)
@@ -99,6 +99,12 @@ class TrainConfig:
     max_images: int | None = None  # use only the first N samples (quick runs)
     normalisation: str = "rgb/255 minus image mean; depth minus mean, clipped to [-1, 1]"
     extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        # Cross-validation estimates what a user gets on new objects only when each fold holds its objects out
+        # (Cornell photographs each object several times under consecutive ids): object-wise is its default.
+        if self.split is None:
+            self.split = "object" if self.folds else "image"
 
     def validate(self) -> TrainConfig:
         """Check every setting (not the data folder) before any work; return self.

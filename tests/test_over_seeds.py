@@ -58,3 +58,9 @@ def test_per_seed_by_hand():
     runs = {"agn_seed2": run("agn", 2, 0.5), "agn_seed0": run("agn", 0, 0.58), "fcn_seed0": run("fcn", 0, 0.6)}
     results = {"runs": runs | {"agn+att_seed0": run("agn", 0, 0.7)}}  # seeds sorted; 0.58 -> 58.0, not 57.99...
     assert per_seed(results, models=("agn", "agn+att")) == {"AGN": {0: 58.0, 2: 50.0}, "AGN+att": {0: 70.0}}
+
+
+def test_one_run_against_one_run_gets_no_verdict():
+    a, b = summarise_runs([result(0.90, 0.80)]), summarise_runs([result(0.60, 0.50)])
+    text = compare_runs("AGN", a, "FCN", b)
+    assert "no verdict" in text and "beyond the spread" not in text

@@ -2,6 +2,7 @@
 
 import csv
 import hashlib
+import math
 import os
 from collections import Counter
 from pathlib import Path
@@ -12,7 +13,9 @@ import pytest
 
 from agn_lite import config, synthetic
 from agn_lite.cornell import find_cornell_samples, load_depth, load_rgb
+from agn_lite.data import GraspDataset
 from agn_lite.errors import InputError
+from agn_lite.evaluate import label_ceiling
 from agn_lite.grasp import load_cornell_rectangles
 from agn_lite.synthetic import objects, parts, shapes
 
@@ -48,10 +51,10 @@ def test_the_package_exports_its_public_names():
     # what the kit imports from it
     folders = {"ensure_dataset", "generate_dataset", "read_marker", "sample_id", "default_data_dir", "ENV_VAR"}
     constants = {"DEFAULT_N", "FIRST_ID", "FAMILIES", "GENERATOR_VERSION", "MARKER_NAME", "MAX_OPENING"}
-    images = {"render_scene", "Scene", "label_ceiling", "object_of_image"}
+    images = {"render_scene", "Scene", "object_of_image"}
     assert folders | constants | images <= set(synthetic.__all__)
     assert all(hasattr(synthetic, name) for name in synthetic.__all__)
-    assert synthetic.ENV_VAR == config.DATA_ENV_VAR == "AGN_LITE_DATA" and synthetic.GENERATOR_VERSION == 2
+    assert synthetic.ENV_VAR == config.DATA_ENV_VAR == "AGN_LITE_DATA" and synthetic.GENERATOR_VERSION == 3
 
 
 def test_files_are_written_in_the_cornell_layout(dataset):
@@ -145,7 +148,7 @@ def test_rectangles_are_plausible_labels(dataset):
     for sample in find_cornell_samples(out):
         positives = load_cornell_rectangles(sample.positives)
         negatives = load_cornell_rectangles(sample.negatives)
-        assert 2 <= len(positives) <= 10
+        assert 2 <= len(positives) <= 60  # every feasible grasp, at fixed spacing
         assert 0 <= len(negatives) <= 4
         with_negatives += bool(negatives)
         for r in positives + negatives:
@@ -244,3 +247,28 @@ def test_default_folder_without_the_variable(monkeypatch):
         assert folder == repo_data / "synthetic"
     else:
         assert folder.parent.name == "agn_lite"
+
+
+def test_labels_are_every_feasible_grasp_at_fixed_spacing(scenes):
+    # Dense and deterministic: along a bar, neighbouring labels share angle and opening and lie BAR_STEP
+    # apart; an object gets the same number of labels in each image (its geometry decides, not chance).
+    from agn_lite.synthetic.labels import BAR_STEP
+
+    spacings = []
+    for scene in scenes:
+        grasps = [r.to_grasp() for r in scene.positives]
+        for a, b in zip(grasps, grasps[1:]):
+            if abs(a.angle - b.angle) < 1e-6 and abs(a.width - b.width) < 1e-6:
+                spacings.append(math.hypot(a.x - b.x, a.y - b.y))
+    assert spacings and np.allclose(spacings, BAR_STEP, atol=1e-3)
+    counts = {}
+    for scene in scenes:
+        counts.setdefault(scene.object_id, set()).add(len(scene.positives))
+    assert all(len(c) == 1 for c in counts.values())
+
+
+def test_a_perfect_network_scores_100_on_the_labels(dataset):
+    out, _ = dataset
+    samples = find_cornell_samples(out)
+    for crop in ("gt_centre", "image_centre"):
+        assert label_ceiling(GraspDataset(samples, crop=crop, warn=False)) == 1.0

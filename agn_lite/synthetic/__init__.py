@@ -32,12 +32,15 @@ Object families (each object -- shape, colour, size -- is generated once and sho
 ``angled``  L- and T-shaped tools (Allen keys, brackets, hammers, spatulas): across
             each arm, away from the joint where a jaw would hit the other arm.
 
-Labels follow a human labeller's physics: a positive closes the gripper across a part
+Labels follow a labeller's physics: a positive closes the gripper across a part
 narrower than the maximum opening (:data:`MAX_OPENING` px), centred on it, with the
-opening a little wider than the part, so both jaws (15-40 px) land on free space; this
-is checked against the rendered height map. Negatives (0-4 per image) are the classic
-mistakes: jaws closing along the long axis or diagonally onto the object, an opening
-narrower than the part, a rectangle off the object, an opening too wide for the gripper.
+opening a little wider than the part, so both jaws land on free space; this is checked
+against the rendered height map. Every such grasp is labelled, at fixed spacing along
+each part (as Jacquard labels every feasible grasp), so a network can learn the labels
+and a perfect one scores 100% (:func:`agn_lite.evaluate.label_ceiling` measures it).
+Negatives (0-4 per image) are the classic mistakes: jaws closing along the long axis or
+diagonally onto the object, an opening narrower than the part, a rectangle off the
+object, an opening too wide for the gripper.
 
 Depth is a table plane (about 1.1 m away, tilted as in the real files) minus the
 object's height, with sensor noise and a few small NaN / 0 holes (``load_depth`` fills
@@ -62,7 +65,6 @@ The modules, in the order an image is made:
 :mod:`.labels`            the labeller: positives and negatives
 :mod:`.sensor`            the depth sensor's noise, quantisation and holes
 :mod:`.scene`             one image put together (:func:`render_scene`)
-:mod:`.ceiling`           what any model can score on these labels (:func:`label_ceiling`)
 :mod:`.dataset`           the files on disk, and the default data folder
 :mod:`.scale`             the image size, the table's pixel size, the gripper's opening
 ========================  ==============================================================
@@ -70,7 +72,6 @@ The modules, in the order an image is made:
 
 from ..config import DATA_ENV_VAR as ENV_VAR
 from ..config import default_data_dir
-from .ceiling import label_ceiling
 from .dataset import (
     DEFAULT_N,
     FIRST_ID,
@@ -103,7 +104,6 @@ __all__ = [
     "default_data_dir",
     "ensure_dataset",
     "generate_dataset",
-    "label_ceiling",
     "object_of_image",
     "read_marker",
     "render_scene",

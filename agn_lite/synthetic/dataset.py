@@ -39,7 +39,7 @@ from .scene import Scene, render_scene
 #: split, on 500 images 82% -- the 7k-parameter net needs the variety.
 DEFAULT_N = 500
 #: Bump when the generator's output changes, so stale default sets are regenerated.
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 FIRST_ID = 100
 MARKER_NAME = "synthetic.json"
 

@@ -1,9 +1,11 @@
-"""The labeller: positive grasps that follow a human's physics, and the classic mistakes as negatives.
+"""The labeller: every feasible grasp as a positive, and the classic mistakes as negatives.
 
 A positive closes the gripper across a graspable section narrower than the maximum
-opening (:data:`.scale.MAX_OPENING` px), centred on it, with the opening a little wider
-than the part, so both jaws (15-40 px) land on free space; this is checked against the
-rendered height map (:func:`grasp_is_feasible`). Negatives (0-4 per image) are the
+opening (:data:`.scale.MAX_OPENING` px), centred on it, with the opening
+:data:`MARGIN` px wider than the part, so both jaws land on free space; this is checked
+against the rendered height map (:func:`grasp_is_feasible`). Positives are dense and
+deterministic (Jacquard labels every feasible grasp too): along each bar every
+:data:`BAR_STEP` px, across each disc and around each wall at fixed angles. Negatives (0-4 per image) are the
 classic mistakes: jaws closing along the long axis or diagonally onto the object, an
 opening narrower than the part, a rectangle off the object, an opening too wide for the
 gripper.
@@ -63,68 +65,55 @@ def grasp_is_feasible(rect: GraspRectangle, layer: ObjectLayer) -> bool:
     return bool((layer.height_at(_jaw_points(rect)) < 0.5 * h_centre).all())
 
 
-# --- positives: one candidate per kind of section ----------------------------------------
+# --- positives: every feasible grasp across each section, at fixed spacing -----------------
+# The labels are a function of the object's geometry alone (no random sample), dense
+# enough that a grasp placed anywhere across a section matches one of them: a network
+# can learn them, and a perfect one scores 100% (``evaluate.label_ceiling`` measures it).
+#: Spacing (px) of the grasps along a bar, and the jaw size (px) of every positive.
+BAR_STEP, JAW = 10.0, 20.0
+#: Angular spacing (degrees) of the grasps across a disc (all through its centre) and around a wall.
+DISC_STEP, WALL_STEP = 15, 20
+#: How much wider than the part the gripper opens (px), so that both jaws land on free space.
+MARGIN = 14.0
 
 
-def _bar_positive(bar: Bar, matrix, rng) -> Grasp:
-    """Across the bar, somewhere along it."""
-    n = rng.normal
+def _bar_positives(bar: Bar, matrix) -> list[Grasp]:
+    """Across the bar, every ``BAR_STEP`` px along it."""
     axis = unit(bar.axis)
-    jaw = rng.uniform(14, 36)
-    reach = max(bar.length / 2 - jaw * 0.3, 0)
-    centre = np.array(bar.centre) + axis * rng.uniform(-reach, reach) + perp(axis) * n(0, 0.8)
-    opening = min(bar.width + rng.uniform(8, 24), MAX_OPENING)
-    return _image_grasp(matrix, centre, turn(perp(axis), n(0, 4)), opening, jaw)
+    reach = max(bar.length / 2 - 0.3 * JAW, 0)
+    count = int(2 * reach // BAR_STEP) + 1
+    offsets = (np.arange(count) - (count - 1) / 2) * BAR_STEP
+    opening = min(bar.width + MARGIN, MAX_OPENING)
+    return [_image_grasp(matrix, np.array(bar.centre) + axis * t, perp(axis), opening, JAW) for t in offsets]
 
 
-def _disc_positive(disc: Disc, matrix, rng) -> Grasp:
-    """Across the diameter, at any angle."""
-    n = rng.normal
-    phi = rng.uniform(0, 360)
-    centre = np.array(disc.centre) + n(0, 1.0, 2)
-    opening = min(disc.diameter + rng.uniform(8, 20), MAX_OPENING)
-    jaw = rng.uniform(14, min(36, 0.75 * disc.diameter))
-    return _image_grasp(matrix, centre, turn((1, 0), phi), opening, jaw)
+def _disc_positives(disc: Disc, matrix) -> list[Grasp]:
+    """Across the diameter, every ``DISC_STEP`` degrees (a half turn: theta and theta + 180 are one grasp)."""
+    opening = min(disc.diameter + MARGIN, MAX_OPENING)
+    jaw = min(JAW, 0.75 * disc.diameter)
+    return [_image_grasp(matrix, disc.centre, turn((1, 0), phi), opening, jaw) for phi in range(0, 180, DISC_STEP)]
 
 
-def _wall_positive(wall: Wall, matrix, rng) -> Grasp:
-    """Across the wall, radially: one jaw in the hole."""
-    n = rng.normal
-    phi = rng.uniform(0, 360)
-    radial = turn((1, 0), phi)
-    thickness = wall.r_out - wall.r_in
-    centre = np.array(wall.centre) + radial * ((wall.r_in + wall.r_out) / 2 + n(0, 0.6))
-    jaw = rng.uniform(12, min(30, wall.r_in * 0.9))
-    return _image_grasp(matrix, centre, turn(radial, n(0, 4)), thickness + rng.uniform(8, 16), jaw)
+def _wall_positives(wall: Wall, matrix) -> list[Grasp]:
+    """Across the wall, radially (one jaw in the hole), every ``WALL_STEP`` degrees around it."""
+    middle = (wall.r_in + wall.r_out) / 2
+    opening = wall.r_out - wall.r_in + MARGIN
+    jaw = min(JAW, 0.9 * wall.r_in)
+    grasps = []
+    for phi in range(0, 360, WALL_STEP):
+        radial = turn((1, 0), phi)
+        grasps.append(_image_grasp(matrix, np.array(wall.centre) + radial * middle, radial, opening, jaw))
+    return grasps
 
 
-_POSITIVE = {Bar: _bar_positive, Disc: _disc_positive, Wall: _wall_positive}
+_POSITIVES = {Bar: _bar_positives, Disc: _disc_positives, Wall: _wall_positives}
 
 
-def label_positives(shape, matrix, layer, rng) -> list[GraspRectangle]:
-    """2-10 diverse feasible grasps, spread over the graspable sections like a human's."""
-    want = int(rng.choice(np.arange(2, 11), p=[0.1, 0.12, 0.2, 0.17, 0.14, 0.1, 0.09, 0.05, 0.03]))
-    sections = [a for a in shape.affordances if a.graspable]
-    weights = np.array([a.span for a in sections], float) + 20
-    weights /= weights.sum()
-    accepted: list[Grasp] = []
-    for _ in range(40 * want):
-        if len(accepted) >= want:
-            break
-        section = sections[int(rng.choice(len(sections), p=weights))]
-        g = _POSITIVE[type(section)](section, matrix, rng)
-        rect = g.to_rectangle()
-        if not (_in_image(rect) and grasp_is_feasible(rect, layer)):
-            continue
-        # a second grasp close by at about the same angle adds nothing
-        similar = any(
-            math.hypot(g.x - o.x, g.y - o.y) < 0.45 * min(g.length, o.length) + 3
-            and abs((g.angle - o.angle + math.pi / 2) % math.pi - math.pi / 2) < math.radians(25)
-            for o in accepted
-        )
-        if not similar:
-            accepted.append(g)
-    return [g.to_rectangle() for g in accepted]
+def label_positives(shape, matrix, layer) -> list[GraspRectangle]:
+    """Every feasible grasp across the object's graspable sections, at fixed spacing (no randomness)."""
+    candidates = [g for a in shape.affordances if a.graspable for g in _POSITIVES[type(a)](a, matrix)]
+    rects = [g.to_rectangle() for g in candidates]
+    return [r for r in rects if _in_image(r) and grasp_is_feasible(r, layer)]
 
 
 # --- negatives: one classic mistake on a section, or None when it would not be one ------

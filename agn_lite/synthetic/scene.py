@@ -75,7 +75,7 @@ def placed_object(index: int, seed: int):
         if not _fits(shape, matrix, parallax):
             continue
         layer = render_object(shape, matrix, rng, spec["tex_seed"], parallax)
-        positives = label_positives(shape, matrix, layer, rng)
+        positives = label_positives(shape, matrix, layer)
         if len(positives) >= 2:
             return spec, shape, matrix, layer, positives, rng
     raise RuntimeError(f"could not place object {spec['name']} with 2 feasible grasps")  # pragma: no cover
