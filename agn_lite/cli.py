@@ -32,6 +32,7 @@ from .over_seeds import summarise_runs
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
+from .synthetic.dataset import check_complete
 from .train import CHOICES, TrainConfig, held_out_samples, train
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")  # what predict --out can write
@@ -121,6 +122,7 @@ def _evaluate_one(checkpoint, args, device) -> dict:
             f"({'it does not record its training data' if same else f'it was trained on {trained_on}'})"
         )
     else:
+        check_complete(data)  # a half-generated synthetic set is never scored on
         samples = find_cornell_samples(data)
         split = f"all {len(samples)} samples in {data}" + (
             ""

@@ -12,6 +12,7 @@ import numpy as np
 
 from .cornell import CornellSample, find_cornell_samples
 from .errors import InputError
+from .synthetic.dataset import check_complete
 
 SPLIT_KINDS = ("image", "object")
 # The settings that decide a run's splits: make_splits' keywords, fields of TrainConfig (where their defaults are).
@@ -133,6 +134,7 @@ def make_splits(
     ``folds=k`` the test split is fold ``fold`` of :func:`k_folds`: k runs with folds
     0 .. k-1 test every image exactly once. ``max_images`` keeps the first N samples.
     """
+    check_complete(data)  # a half-generated synthetic set is never trained or scored on
     samples = find_cornell_samples(data)[:max_images]
     if len(samples) < 3:
         raise InputError(

@@ -17,6 +17,7 @@ images there on first use.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import os
@@ -98,40 +99,144 @@ def generate_dataset(out_dir, n: int = DEFAULT_N, seed: int = 0, progress: bool 
     ``objects.csv`` (``id,object``) and ``synthetic.json``. The same ``(n, seed)`` gives
     byte-identical files. A folder holding other Cornell files (not made by this
     generator) is refused rather than mixed with synthetic ones; an earlier synthetic
-    set in the folder is replaced. Shows a progress bar when ``progress`` is true.
+    set, or a half-finished one, is replaced. Shows a progress bar when ``progress`` is true.
+
+    The set is written into a hidden temporary folder beside ``out_dir``
+    (``.NAME-partial-PID-...``) and moved into place once complete, so a generation
+    killed midway never leaves a half set that looks finished (:func:`is_partial`);
+    what killed generations left behind is removed first.
     """
     n = checks.count(n, "--n (the number of synthetic images)")
     seed = checks.count(seed, "--seed", minimum=0, maximum=2**32 - 1)
-    out = checks.output_dir(out_dir, "--out")  # before any old file is removed
-    out.mkdir(parents=True, exist_ok=True)
-    old = sorted(out.glob("pcd*"))
-    if old:
-        if read_marker(out) is None:
-            raise InputError(
-                f"'{out}' already holds Cornell-format files (e.g. '{old[0].name}') that the "
-                f"generator did not write; choose an empty folder for the synthetic set"
-            )
-        for path in old:
-            path.unlink()
-    (out / MARKER_NAME).unlink(missing_ok=True)
+    out = Path(os.path.abspath(checks.output_dir(out_dir, "--out")))  # abspath: "." has no name to put beside
+    old = sorted(out.glob("pcd*")) if out.is_dir() else []
+    if old and read_marker(out) is None and not is_partial(out):  # before any work
+        raise InputError(
+            f"'{out}' already holds Cornell-format files (e.g. '{old[0].name}') that the "
+            f"generator did not write; choose an empty folder for the synthetic set"
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _remove_leftovers(out)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}-partial-{os.getpid()}-", dir=out.parent))
+    except OSError as e:
+        raise InputError(f"--out '{out}': cannot write in '{out.parent}' ({e.strerror})") from None
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes folders private (0700); give the set the usual mode
+    try:
+        _write_set(tmp, n, seed, progress)
+        _move_into_place(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # already gone when it was renamed into place
+    return [out / f"pcd{sample_id(i)}r.png" for i in range(n)]
+
+
+def _write_set(folder: Path, n: int, seed: int, progress: bool) -> None:
+    """Render and write the whole set into ``folder``; ``synthetic.json`` says "not complete" until the end."""
+    (folder / MARKER_NAME).write_text(json.dumps(_marker(n, seed) | {"complete": False}) + "\n")
     rows, writes = [], []
     # encoding and writing (OpenCV and file I/O release the GIL) overlap the next render
     with ThreadPoolExecutor(max_workers=1) as writer:
         for index in tqdm(range(n), desc="synthetic Cornell set", unit="img", disable=not progress):
             scene = render_scene(index, seed)
             sid = sample_id(index)
-            writes.append(writer.submit(_write_scene, out, sid, scene))
+            writes.append(writer.submit(_write_scene, folder, sid, scene))
             rows.append((sid, scene.object_id))
             if len(writes) > 2:
                 writes[-3].result()  # keep at most two scenes waiting; re-raises a write error
-        paths = [w.result() for w in writes]
+        for w in writes:
+            w.result()
     text = io.StringIO(newline="")
     table = csv.writer(text, lineterminator="\n")
     table.writerow(["id", "object"])
     table.writerows(rows)
-    (out / "objects.csv").write_bytes(text.getvalue().encode("ascii"))
-    (out / MARKER_NAME).write_text(json.dumps(_marker(n, seed), sort_keys=True) + "\n")
-    return paths
+    (folder / "objects.csv").write_bytes(text.getvalue().encode("ascii"))
+    (folder / MARKER_NAME).write_text(json.dumps(_marker(n, seed), sort_keys=True) + "\n")  # last: complete
+
+
+def _move_into_place(tmp: Path, out: Path) -> None:
+    """Move the complete set in ``tmp`` to ``out``.
+
+    A missing ``out`` is one rename (atomic). An existing one (empty, or an older
+    synthetic set) keeps its other files: it is marked "not complete" first, its old
+    samples are removed, the new files moved in and the complete marker moved last, so
+    a kill in between leaves a folder that :func:`is_partial` recognises.
+    """
+    if not out.exists():  # (an existing folder is kept: it may be the shell's current folder)
+        try:
+            os.rename(tmp, out)
+            return
+        except OSError:
+            if not out.is_dir():  # not another process creating it meanwhile
+                raise
+    marker = (tmp / MARKER_NAME).read_text()
+    if (out / MARKER_NAME).is_file() and (out / MARKER_NAME).read_text() == marker:
+        return  # another process has just generated the same set here: keep it
+    (out / MARKER_NAME).write_text(json.dumps({"generator": "agn_lite.synthetic", "complete": False}) + "\n")
+    for path in out.glob("pcd*"):
+        path.unlink()
+    for path in sorted(tmp.iterdir()):
+        if path.name != MARKER_NAME:
+            os.replace(path, out / path.name)
+    os.replace(tmp / MARKER_NAME, out / MARKER_NAME)
+
+
+def _remove_leftovers(out: Path) -> None:
+    """Remove the ``.NAME-partial-PID-*`` / ``.NAME-old-*`` folders of generations whose process is gone."""
+    for prefix in (f".{out.name}-partial-", f".{out.name}-old-"):
+        for folder in out.parent.glob(f"{prefix}*"):
+            pid = folder.name[len(prefix) :].split("-")[0]
+            if not (pid.isdigit() and _alive(int(pid))):  # no pid: left by an older kit
+                shutil.rmtree(folder, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    """True unless process ``pid`` surely no longer runs (on POSIX, signal 0 asks; elsewhere assume alive)."""
+    if os.name != "posix":
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # PermissionError: alive, another user's
+        pass
+    return True
+
+
+#: SHA-256 of ``pcd0100r.png`` of seed 0 as generator version 2 wrote it. Kits before
+#: ``synthetic.json`` said "not complete" wrote straight into the folder: a folder that
+#: starts with this exact image, without the marker and ``objects.csv`` written at the
+#: end, is such a half-finished set (of seed 0, the default).
+_LEGACY_FIRST_IMAGE = "10454e7baecfa7ce5d697da74c95cfcd56ffe2fefa6189975cf44caf9b6b3205"
+
+
+def is_partial(folder) -> bool:
+    """True when ``folder`` holds a synthetic set whose generation did not finish (killed, crashed).
+
+    Such a folder is never used as data: ``synth`` and :func:`ensure_dataset` replace
+    it, ``train`` and ``evaluate`` refuse it (:func:`check_complete`).
+    """
+    folder = Path(folder)
+    marker = read_marker(folder)
+    if marker is not None:
+        return isinstance(marker, dict) and marker.get("complete") is False
+    first = folder / f"pcd{sample_id(0)}r.png"
+    if (folder / "objects.csv").exists() or not first.is_file():
+        return False
+    try:
+        return hashlib.sha256(first.read_bytes()).hexdigest() == _LEGACY_FIRST_IMAGE
+    except OSError:
+        return False
+
+
+def check_complete(folder, flag: str = "--data") -> None:
+    """Raise an :class:`InputError` when ``folder`` is a half-finished synthetic set (:func:`is_partial`)."""
+    if is_partial(folder):
+        raise InputError(
+            f"{flag} '{folder}' holds a synthetic set whose generation did not finish (interrupted?): "
+            f"generate it again with 'python -m agn_lite synth --out {folder}'"
+        )
 
 
 def ensure_dataset(path=None, n: int = DEFAULT_N, seed: int = 0, progress: bool = True) -> Path:
@@ -142,36 +247,17 @@ def ensure_dataset(path=None, n: int = DEFAULT_N, seed: int = 0, progress: bool 
       holds no sample.
     * Otherwise (``path`` or :func:`~agn_lite.config.default_data_dir`): a folder already
       generated with the same ``n``, ``seed`` and generator version is returned as is; a
-      missing one is generated (with a progress bar) into a temporary sibling folder that
-      is renamed into place at the end, so an interrupted run never leaves a half set
-      behind. A synthetic set made with other settings is replaced; a non-empty folder
-      the generator did not make is returned untouched.
+      missing one, a half-finished one (:func:`is_partial`) or one made with other
+      settings is generated (with a progress bar) by :func:`generate_dataset`, which
+      moves it into place only once complete. A non-empty folder the generator did not
+      make is returned untouched.
     """
     if path is None and os.environ.get(DATA_ENV_VAR):
         return default_data_dir()
     target = Path(path).expanduser() if path is not None else default_data_dir()
-    marker = read_marker(target)
-    if marker == _marker(n, seed):
+    if read_marker(target) == _marker(n, seed):
         return target
-    if marker is None and target.is_dir() and any(target.iterdir()):
+    if read_marker(target) is None and target.is_dir() and any(target.iterdir()) and not is_partial(target):
         return target  # someone's own data: never overwrite it
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}-partial-", dir=target.parent))
-    try:
-        generate_dataset(tmp, n=n, seed=seed, progress=progress)
-        old = None
-        if target.exists():  # an empty folder, or a synthetic set made with other settings
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}-old-", dir=target.parent))
-            os.replace(target, old / target.name)
-        try:
-            os.replace(tmp, target)
-        except OSError:
-            if read_marker(target) == _marker(n, seed):  # another process won the race
-                return target
-            raise
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+    generate_dataset(target, n=n, seed=seed, progress=progress)
     return target
