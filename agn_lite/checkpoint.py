@@ -34,24 +34,47 @@ def atomic_write(path, write) -> None:
 
     A file system error (disk full, no permission) is an :class:`InputError` naming ``path``.
     """
-    path = Path(path)
+    atomic_write_all({path: write})
+
+
+def atomic_write_all(files: dict) -> None:
+    """Write several files ``{path: write}`` atomically and together: all of them, or (on an error) none.
+
+    Every file is first written to a temporary file beside it; only when all are
+    written are they renamed into place, in the order given. A full disk thus leaves
+    the old files as they were, never some new and some old (``train`` relies on it:
+    ``best.pt`` and ``history.json`` always agree on the best epoch). Renames need no
+    space; only a kill between two of them can split the set. A file system error is
+    an :class:`InputError` naming the file.
+    """
+    temps = []
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:
-        raise InputError(f"cannot write '{path}' ({e.strerror})") from None
+        for path, write in files.items():
+            temps.append((_write_temporary(Path(path), write), Path(path)))
+        for tmp, path in temps:
+            os.replace(tmp, path)
+    except BaseException as e:
+        for tmp, _ in temps:
+            Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise InputError(f"cannot write '{path}' ({e.strerror or e})") from None
+        raise
+
+
+def _write_temporary(path: Path, write) -> str:
+    """``write(file_object)`` into a new temporary file beside ``path``; return its name."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes files private (0600); give them the usual mode
-        os.replace(tmp, path)
-    except BaseException as e:
+    except BaseException:
         Path(tmp).unlink(missing_ok=True)
-        if isinstance(e, OSError):
-            raise InputError(f"cannot write '{path}' ({e.strerror or e})") from None
         raise
+    return tmp
 
 
 def _finite_or_null(value):
@@ -70,15 +93,25 @@ def write_json(path, data) -> None:
 
     The file is always valid JSON: a diverged run's NaN losses are written as ``null``.
     """
+    atomic_write(path, json_writer(data))
+
+
+def json_writer(data):
+    """The ``write(file_object)`` of :func:`write_json`, for :func:`atomic_write_all`."""
     text = json.dumps(_finite_or_null(data), indent=2, allow_nan=False)
-    atomic_write(path, lambda f: f.write(text.encode()))
+    return lambda f: f.write(text.encode())
 
 
 def save_checkpoint(path, model: torch.nn.Module, config: dict, **extra) -> None:
     """Save ``model``'s weights and ``config`` (at least ``model`` and ``input``) atomically."""
+    atomic_write(path, checkpoint_writer(model, config, **extra))
+
+
+def checkpoint_writer(model: torch.nn.Module, config: dict, **extra):
+    """The ``write(file_object)`` of :func:`save_checkpoint`, for :func:`atomic_write_all`."""
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}  # plain layout on disk
     payload = {"format": FORMAT, "config": dict(config), "state_dict": state, **extra}
-    atomic_write(path, lambda f: torch.save(payload, f))
+    return lambda f: torch.save(payload, f)
 
 
 def _why_unreadable(path: Path, error: Exception) -> str:

@@ -9,6 +9,11 @@ whole run:
 * **No silent replacement.** A folder that already holds a run (``best.pt``,
   ``last.pt`` or ``history.json``) is refused unless the run is resumed (``--resume``)
   or explicitly replaced (``--overwrite``).
+* **No replacement that loses the old run.** ``--overwrite`` deletes nothing up front:
+  the old run is moved aside only once every check has passed, and removed only once
+  the new run has written its first ``last.pt`` (:class:`RunFolder`); if the new run
+  fails or is killed before that, the old one is put back (at the latest by the next
+  run on the folder).
 * **No leftovers.** Temporary files of an interrupted atomic write are removed, and a
   run that stops before writing anything leaves no new empty folder behind.
 
@@ -22,21 +27,51 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import socket
 import time
 from pathlib import Path
 
 from .checkpoint import read_checkpoint, write_json
 from .checks import output_dir
+from .config import stored_data_dir
 from .errors import InputError
 
 RUN_FILES = ("best.pt", "last.pt", "history.json")
 LOCK_NAME = "train.lock"
+ASIDE_NAME = ".replaced-run"  # where --overwrite keeps the old run until the new one has a last.pt
+
+
+class RunFolder:
+    """The folder :func:`run_folder` holds for one run; ``path`` is the folder.
+
+    With ``--overwrite`` the old run stays untouched while the new one checks its
+    settings, data and ``--init``: :meth:`start` moves it aside (into ``.replaced-run``)
+    just before the first epoch, and :meth:`checkpoint_written` removes it once the new
+    run has its first ``last.pt``. A run that fails before that gets it back.
+    """
+
+    def __init__(self, path: Path, replace=()):
+        self.path = path
+        self._replace = list(replace)  # the old run's files that --overwrite replaces
+
+    def start(self) -> None:
+        """Every check has passed: move the run that is replaced aside (nothing to do otherwise)."""
+        if self._replace:
+            aside = self.path / ASIDE_NAME
+            aside.mkdir()
+            for name in self._replace:
+                os.replace(self.path / name, aside / name)
+            self._replace = []
+
+    def checkpoint_written(self) -> None:
+        """The new run has written its first ``last.pt``: the replaced run can go."""
+        _settle_replaced_run(self.path)
 
 
 @contextlib.contextmanager
 def run_folder(out_dir, resume: bool = False, overwrite: bool = False):
-    """Hold ``out_dir`` for one training run (see the module docstring); yields it as a Path.
+    """Hold ``out_dir`` for one training run (see the module docstring); yields a :class:`RunFolder`.
 
     Raises :class:`~agn_lite.errors.InputError` before any work when the folder cannot
     be written, is held by another run, or holds a run that is neither resumed nor
@@ -46,7 +81,7 @@ def run_folder(out_dir, resume: bool = False, overwrite: bool = False):
     if resume and overwrite:
         raise InputError("--resume continues the run in --out and --overwrite replaces it: pass only one of them")
     if int(os.environ.get("RANK", "0")) != 0:
-        yield out_dir
+        yield RunFolder(out_dir)
         return
     output_dir(out_dir, "--out")
     created = [p for p in (out_dir, *out_dir.parents) if not p.exists()]  # deepest first
@@ -55,20 +90,36 @@ def run_folder(out_dir, resume: bool = False, overwrite: bool = False):
             for name in RUN_FILES:  # what an atomic write killed half-way left behind
                 for tmp in out_dir.glob(f".{name}.*.tmp"):
                     tmp.unlink(missing_ok=True)
+            _settle_replaced_run(out_dir)  # a replacement killed (kill -9) before its first last.pt
             existing = [name for name in RUN_FILES if (out_dir / name).exists()]
-            if existing and not resume:
-                if not overwrite:
-                    raise InputError(
-                        f"--out '{out_dir}' already holds a training run ({', '.join(existing)}): "
-                        f"continue it with --resume, replace it with --overwrite, or choose another --out"
-                    )
-                for name in existing:
-                    (out_dir / name).unlink()
-            yield out_dir
+            if existing and not resume and not overwrite:
+                raise InputError(
+                    f"--out '{out_dir}' already holds a training run ({', '.join(existing)}): "
+                    f"continue it with --resume, replace it with --overwrite, or choose another --out"
+                )
+            try:
+                yield RunFolder(out_dir, replace=existing if overwrite else ())
+            finally:
+                _settle_replaced_run(out_dir)
     finally:
         for folder in created:
             with contextlib.suppress(OSError):  # not empty: the run wrote something, keep it
                 folder.rmdir()
+
+
+def _settle_replaced_run(out_dir: Path) -> None:
+    """Remove the run set aside by ``--overwrite`` if the new run has a ``last.pt``, else put it back."""
+    aside = out_dir / ASIDE_NAME
+    if not aside.is_dir():
+        return
+    if (out_dir / "last.pt").is_file():
+        shutil.rmtree(aside)
+        return
+    for name in RUN_FILES:  # the new run's files without a last.pt (a kill between two renames) cannot resume
+        (out_dir / name).unlink(missing_ok=True)
+    for path in aside.iterdir():
+        os.replace(path, out_dir / path.name)
+    aside.rmdir()
 
 
 @contextlib.contextmanager
@@ -170,10 +221,12 @@ def repair_history(out_dir, history: dict) -> None:
 
 
 def changed_settings(old: dict, new: dict, keys) -> list[str]:
-    """``"key: old -> new"`` for each of ``keys`` whose value differs; data folders are compared as resolved paths."""
+    """``"key: old -> new"`` for each of ``keys`` whose value differs; data and init are compared as resolved paths."""
 
     def same(key):
         if key == "data" and old.get(key) and new.get(key):
+            return stored_data_dir(old[key]).resolve() == stored_data_dir(new[key]).resolve()
+        if key == "init" and old.get(key) and new.get(key):  # "w.pt" and "/home/me/w.pt" are one file
             return Path(old[key]).resolve() == Path(new[key]).resolve()
         return old.get(key) == new.get(key)
 
