@@ -26,14 +26,48 @@ def quick(normal, quick_value):
 
 
 def default_data_dir() -> Path:
-    """Where the kit's data lives: ``$AGN_LITE_DATA``, else ``<repo>/data/synthetic`` for an
-    editable install inside the repository, else ``~/.cache/agn_lite/synthetic``."""
+    """Where the kit's data lives: ``$AGN_LITE_DATA``, else the embedded synthetic set's
+    folder (:func:`synthetic_data_dir`)."""
     env = os.environ.get(DATA_ENV_VAR)
     if env:
         return Path(env).expanduser()
-    repo = Path(__file__).resolve().parents[1]
-    data = repo / "data"
-    if data.is_dir() and (repo / "pyproject.toml").is_file() and os.access(data, os.W_OK):
+    return synthetic_data_dir()
+
+
+#: The folder that holds the ``agn_lite`` package: the repository, for an editable install.
+KIT_ROOT = Path(__file__).resolve().parents[1]
+#: How runs store the embedded synthetic set as their data (what the shipped weights store).
+EMBEDDED_DATA = "data/synthetic"
+
+
+def synthetic_data_dir() -> Path:
+    """The embedded synthetic set's folder: ``<repo>/data/synthetic`` for an editable install
+    inside the repository, else ``~/.cache/agn_lite/synthetic`` (``$AGN_LITE_DATA`` aside)."""
+    data = KIT_ROOT / "data"
+    if data.is_dir() and (KIT_ROOT / "pyproject.toml").is_file() and os.access(data, os.W_OK):
         return data / "synthetic"
     cache = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(cache) / "agn_lite" / "synthetic"
+
+
+def stored_data_path(data) -> str:
+    """How a run stores its data folder so that it means the same from any working folder.
+
+    The embedded synthetic set is stored as :data:`EMBEDDED_DATA` (wherever the kit is
+    installed), any other folder as its absolute path.
+    """
+    path = Path(os.path.abspath(Path(data).expanduser()))
+    return EMBEDDED_DATA if path.resolve() == synthetic_data_dir().resolve() else str(path)
+
+
+def stored_data_dir(stored) -> Path:
+    """The folder a run's stored data path names (:func:`stored_data_path`), from any working folder.
+
+    Relative paths other than :data:`EMBEDDED_DATA` come from runs of older kits, which
+    stored ``--data`` as given; they are read relative to the kit, where the kit's
+    commands are meant to be run.
+    """
+    if stored == EMBEDDED_DATA:
+        return synthetic_data_dir()
+    path = Path(stored).expanduser()
+    return path if path.is_absolute() else KIT_ROOT / path

@@ -142,6 +142,11 @@ def make_splits(
             f"training, validation and test"
         )
     if folds:
+        if folds > len(samples):
+            raise InputError(
+                f"--folds {folds}: '{data}' holds {len(samples)} samples, so at most --folds {len(samples)} "
+                f"(each fold tests at least one image)"
+            )
         trainval, test = list(k_folds(samples, folds, split, split_seed))[fold]
     elif test_fraction == 0:
         trainval, test = samples, []

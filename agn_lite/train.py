@@ -29,7 +29,8 @@ train/test split. Choices the paper leaves open are made explicit here:
 
 Everything is seeded: on a CPU two runs with the same config and thread count give
 identical weights. Each epoch writes ``last.pt`` (weights, optimiser, history) and, when
-better, ``best.pt``, both atomically, plus ``history.json``; ``resume=True`` carries
+better, ``best.pt``, plus ``history.json``, atomically and together (a full disk changes
+none of them); ``resume=True`` carries
 on from ``last.pt``. Under ``torchrun`` the same code runs DistributedDataParallel
 (gloo on CPU, nccl on GPU): each process draws its own share of every epoch's
 batches, and rank 0 validates and writes the files.
@@ -51,14 +52,15 @@ import torch.distributed as dist
 from tqdm.auto import tqdm
 
 from . import checks
-from .checkpoint import load_model, load_weights, save_checkpoint, write_json
+from .checkpoint import atomic_write_all, checkpoint_writer, json_writer, load_model, load_weights, write_json
+from .config import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from .data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
 from .device import resolve_device
 from .errors import InputError
 from .evaluate import evaluate_model
 from .loss import attention_loss, grasp_loss
 from .models import MODEL_NAMES, build_model, count_parameters
-from .runs import changed_settings, read_last_checkpoint, repair_history, run_folder
+from .runs import RUN_FILES, changed_settings, read_last_checkpoint, repair_history, run_folder
 from .splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
 
 SCHEDULES = ("cosine", "constant")
@@ -143,11 +145,33 @@ def held_out_samples(config: dict, data) -> list:
     """The test split of the run a checkpoint's ``config`` describes, rebuilt on ``data``.
 
     Used by ``evaluate --subset test`` and the notebooks: only the split settings matter.
-    Checkpoints from before ``split_seed`` existed split with their ``seed``.
+    Checkpoints from before ``split_seed`` existed split with their ``seed``. The run's
+    own data folder is :func:`run_data`.
     """
     settings = {k: config[k] for k in SPLIT_SETTINGS if k in config}  # the rest: TrainConfig's defaults
     settings["split_seed"] = config.get("split_seed", config.get("seed", 0))
     return TrainConfig(data=str(data), **settings).splits()[2]
+
+
+def run_data(config: dict, checkpoint) -> Path:
+    """The data folder a checkpoint's run was trained on, wherever the command runs.
+
+    The embedded synthetic set is generated if missing (it is the same set again); any
+    other folder that is gone is an :class:`~agn_lite.errors.InputError`, never a silent
+    switch to another set.
+    """
+    from .synthetic import ensure_dataset  # (the generator is only needed here)
+
+    stored = config["data"]
+    folder = stored_data_dir(stored)
+    if stored == EMBEDDED_DATA:
+        return ensure_dataset(folder)
+    if not folder.is_dir():
+        raise InputError(
+            f"'{checkpoint}' was trained on '{folder}', which is not found (stored as {stored!r}): "
+            f"pass that folder with --data, or evaluate on other data with --data DIR --subset all"
+        )
+    return folder
 
 
 def epoch_indices(n_samples: int, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1) -> list[int]:
@@ -243,13 +267,33 @@ def train(
     history dict (also written to ``history.json``). Introduced in notebook 03.
     """
     config.validate()
-    with run_folder(out_dir, resume=resume, overwrite=overwrite):
-        return _train(config, out_dir, device, resume, progress, on_epoch)
+    check_init(config, [out_dir])  # before any image is read, and before the old run is touched
+    with run_folder(out_dir, resume=resume, overwrite=overwrite) as run:
+        return _train(config, run, device, resume, progress, on_epoch)
 
 
-def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bool, on_epoch) -> dict:
-    """The training run itself, in a folder :func:`train` holds."""
-    out_dir = Path(out_dir)
+def check_init(config: TrainConfig, run_dirs) -> None:
+    """Refuse an ``--init`` the run cannot start from, before any work.
+
+    It must hold a model of ``config``'s kind and input mode, and must not be a file of
+    a run this command writes (in ``run_dirs``): ``--overwrite`` would replace the very
+    weights it starts from, and another fold's ``best.pt`` would be retrained under it.
+    """
+    if not config.init:
+        return
+    init = Path(config.init).resolve()
+    for folder in run_dirs:
+        if init.parent == Path(folder).resolve() and init.name in RUN_FILES:
+            raise InputError(
+                f"--init '{config.init}' is a file of the run in '{folder}', which this command writes: "
+                f"copy it elsewhere first, or choose another --out"
+            )
+    load_model(config.init, model=config.model, input=config.input)
+
+
+def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, on_epoch) -> dict:
+    """The training run itself, in the :class:`~agn_lite.runs.RunFolder` that :func:`train` holds."""
+    out_dir = run.path
     device = resolve_device(device)
     rank, world = _setup_distributed(device)
     if device == "cuda" and world > 1:
@@ -272,6 +316,8 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
     model = model.to(device, memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
     saved_config = dataclasses.asdict(config) | {
+        "data": stored_data_path(config.data),  # means the same from any working folder
+        "init": None if config.init is None else os.path.abspath(config.init),
         "parameters": count_parameters(model),
         "split_description": split_description(train_samples + val_samples + test_samples, config.split),
     }
@@ -288,6 +334,7 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
         start, history = _resume(out_dir / "last.pt", saved_config, model, optimiser, device)
         if rank == 0:  # the writing process: a kill between the last.pt and history.json writes is put right
             repair_history(out_dir, history)
+    run.start()  # every check passed: only now does --overwrite move the old run aside
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     main = rank == 0
     for epoch in range(start, config.epochs):
@@ -318,18 +365,16 @@ def _train(config: TrainConfig, out_dir, device: str, resume: bool, progress: bo
         }
         history["epochs"].append(record)
         best = history["best_epoch"] is None or _better(record, history["epochs"][history["best_epoch"] - 1])
+        files = {}  # written together (a full disk changes none of them), renamed in this order
         if best:
             history["best_epoch"] = epoch + 1
-            save_checkpoint(out_dir / "best.pt", model, saved_config, epoch=epoch + 1, validation=record)
-        save_checkpoint(
-            out_dir / "last.pt",
-            model,
-            saved_config,
-            epoch=epoch + 1,
-            optimizer=optimiser.state_dict(),
-            history=json.dumps(history),
+            files[out_dir / "best.pt"] = checkpoint_writer(model, saved_config, epoch=epoch + 1, validation=record)
+        files[out_dir / "last.pt"] = checkpoint_writer(
+            model, saved_config, epoch=epoch + 1, optimizer=optimiser.state_dict(), history=json.dumps(history)
         )
-        write_json(out_dir / "history.json", history)
+        files[out_dir / "history.json"] = json_writer(history)
+        atomic_write_all(files)
+        run.checkpoint_written()  # the run --overwrite replaced can go now
         if on_epoch is not None:
             on_epoch(record)
         if progress:
