@@ -20,6 +20,7 @@ import cv2
 from . import checks
 from .bench import benchmark, format_benchmark, format_training_speed, training_speed
 from .checkpoint import atomic_write, load_model, pretrained_path
+from .config import stored_data_dir
 from .cornell import find_cornell_samples, load_images
 from .data import CROPS, GraspDataset
 from .device import resolve_device
@@ -31,9 +32,10 @@ from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
 from .over_seeds import summarise_runs
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
+from .runs import RUN_FILES
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from .synthetic.dataset import check_complete
-from .train import CHOICES, TrainConfig, held_out_samples, train
+from .train import CHOICES, TrainConfig, check_init, held_out_samples, run_data, train
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")  # what predict --out can write
 
@@ -52,7 +54,13 @@ def _data_dir(path):
 
 def _train(args):
     resolve_device(args.device)
-    config = TrainConfig(**{name: getattr(args, name) for name in TRAIN_FLAGS})
+    given = {name: getattr(args, name) for name in TRAIN_FLAGS if getattr(args, name) is not None}
+    if "test_fraction" in given and args.folds:
+        raise InputError(
+            "--test-fraction and --folds: with --folds K each fold in turn is the test split, "
+            "so --test-fraction would not be used; pass only one of them"
+        )
+    config = TrainConfig(**given | {"data": args.data})
     config.validate()  # before the synthetic set may be generated
     config.data = _data_dir(args.data)
     # k-fold cross-validation: one run per fold, OUT/fold1 ... OUT/foldK, each tested on its own fold
@@ -61,15 +69,38 @@ def _train(args):
         if not args.folds
         else [(dataclasses.replace(config, fold=k), Path(args.out) / f"fold{k + 1}") for k in range(args.folds)]
     )
-    for run_config, out in runs:
+    # Everything checked before the first run starts or any old run is moved aside:
+    checks.output_dir(args.out, "--out")
+    check_init(config, [out for _, out in runs])
+    for run_config, _ in runs:
+        run_config.splits()  # the data folder, and --folds against its number of images
+    resumes = _fold_resumes(runs, args) if args.folds else [args.resume]
+    for (run_config, out), resume in zip(runs, resumes):
         if args.folds:
-            print(f"fold {run_config.fold + 1} of {args.folds} -> {out}")
-        history = train(run_config, out, device=args.device, resume=args.resume, overwrite=args.overwrite)
+            print(f"fold {run_config.fold + 1} of {args.folds} -> {out}" + (" (resumed)" if resume else ""))
+        history = train(run_config, out, device=args.device, resume=resume, overwrite=args.overwrite)
         if history.get("best_epoch"):
             best = history["epochs"][history["best_epoch"] - 1]
             print(f"best epoch {best['epoch']}: validation accuracy {best['val_accuracy']:.3f}; checkpoints in {out}")
     if args.folds:
         print(f"accuracy over the folds: python -m agn_lite evaluate --checkpoint {Path(args.out)}/fold*/best.pt")
+
+
+def _fold_resumes(runs, args) -> list[bool]:
+    """Which folds of a cross-validation to resume: with ``--resume``, every fold that holds a run
+    (the others start); without it, a partly or fully trained cross-validation is refused,
+    saying how to continue it."""
+    started = [any((out / name).exists() for name in RUN_FILES) for _, out in runs]
+    if args.resume:
+        return started if any(started) else [True] * len(runs)  # nothing at all: fold1 says so
+    if any(started) and not args.overwrite:
+        done = [out.name for (_, out), s in zip(runs, started) if s]
+        raise InputError(
+            f"--out '{args.out}' already holds {len(done)} of the {len(runs)} folds of this cross-validation "
+            f"({', '.join(done)}): continue every unfinished fold with the same command and --resume, "
+            f"replace them all with --overwrite, or choose another --out"
+        )
+    return [False] * len(runs)
 
 
 def _evaluate(args):
@@ -104,8 +135,10 @@ def _evaluate_one(checkpoint, args, device) -> dict:
     """Evaluate one checkpoint as ``evaluate`` was asked to; return its summary dict."""
     model, config = load_model(checkpoint, map_location=device)
     trained_on = config.get("data")  # None in checkpoints that do not record it
-    # Without --data: the checkpoint's own data where it still is, else the kit's default set.
-    data = args.data or (trained_on if trained_on and Path(trained_on).is_dir() else _data_dir(None))
+    if trained_on is not None:
+        trained_on = str(stored_data_dir(trained_on))  # the same folder from any working folder
+    # Without --data: the checkpoint's own data (refused if it is gone), else the kit's default set.
+    data = args.data or (str(run_data(config, checkpoint)) if trained_on else _data_dir(None))
     same = trained_on is None or Path(data).resolve() == Path(trained_on).resolve()
     subset = args.subset or ("test" if same else "all")  # another folder has no test split of this run
     if subset == "test":
@@ -269,14 +302,17 @@ TRAIN_FLAGS = {
 
 
 def _add_train_flags(parser: argparse.ArgumentParser) -> None:
-    """One ``--flag`` per entry of :data:`TRAIN_FLAGS`, typed and defaulted like its TrainConfig field."""
+    """One ``--flag`` per entry of :data:`TRAIN_FLAGS`, typed like its TrainConfig field.
+
+    Each defaults to None, "not given" (TrainConfig has the defaults), so that ``_train``
+    can tell a flag given together with one that makes it unused (``--test-fraction``
+    with ``--folds``).
+    """
     fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
     for name, help_text in TRAIN_FLAGS.items():
         default = None if fields[name].default is dataclasses.MISSING else fields[name].default  # data: optional
         kind = _text if default is None or isinstance(default, str) else type(default)  # None: a path
-        parser.add_argument(
-            "--" + name.replace("_", "-"), type=kind, default=default, choices=CHOICES.get(name), help=help_text
-        )
+        parser.add_argument("--" + name.replace("_", "-"), type=kind, choices=CHOICES.get(name), help=help_text)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import torch
 
+import agn_lite.checkpoint as checkpoint_module
 import agn_lite.checks as checks_module
 import agn_lite.train as train_module
 from agn_lite.checkpoint import FORMAT, load_model, read_checkpoint, save_checkpoint, write_json
@@ -444,14 +445,16 @@ def test_predict_never_writes_over_its_input(world, tmp_path, capsys):
 def test_a_kill_between_last_pt_and_history_json_is_repaired_on_resume(tiny_dataset, tmp_path, monkeypatch):
     config = TrainConfig(data=str(tiny_dataset), **API_TINY | {"epochs": 2})
     train(config, tmp_path / "straight", progress=False)
-    real_write_json = train_module.write_json
+    real_replace = os.replace
+    renames = []
 
-    def killed_before_the_final_history(path, history):
-        if len(history["epochs"]) == config.epochs:
+    def killed_before_the_final_history(tmp, path):  # the files are written together, then renamed one by one
+        renames.append(Path(path).name)
+        if renames.count("history.json") == config.epochs:
             raise KeyboardInterrupt  # last.pt of epoch 2 is on disk, history.json still says 1 epoch
-        real_write_json(path, history)
+        real_replace(tmp, path)
 
-    monkeypatch.setattr(train_module, "write_json", killed_before_the_final_history)
+    monkeypatch.setattr(checkpoint_module.os, "replace", killed_before_the_final_history)
     with pytest.raises(KeyboardInterrupt):
         train(config, tmp_path / "killed", progress=False)
     monkeypatch.undo()
