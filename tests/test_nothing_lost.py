@@ -70,6 +70,9 @@ def test_a_killed_generation_leaves_no_half_set_and_is_cleaned(how, tmp_path, ca
     assert cli(capsys, "synth", "--out", out, "--n", "2")[0] == 0  # no "files the generator did not write"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["set"]  # the leftover is gone
     assert read_marker(out)["n"] == 2 and len(list(out.glob("pcd*r.png"))) == 2
+    (tmp_path / ".set-partial-999999999-x").mkdir()  # a killed generation's, beside a complete set
+    synthetic_dataset.ensure_dataset(out, n=2, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["set"]
 
 
 def _in_progress(folder: Path) -> None:

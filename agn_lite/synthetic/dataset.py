@@ -256,6 +256,8 @@ def ensure_dataset(path=None, n: int = DEFAULT_N, seed: int = 0, progress: bool 
         return default_data_dir()
     target = Path(path).expanduser() if path is not None else default_data_dir()
     if read_marker(target) == _marker(n, seed):
+        if target.parent.is_dir():
+            _remove_leftovers(target)  # e.g. of a second first use killed while this one finished
         return target
     if read_marker(target) is None and target.is_dir() and any(target.iterdir()) and not is_partial(target):
         return target  # someone's own data: never overwrite it
