@@ -90,6 +90,45 @@ def machine_warning(load: float | None, cores: int, threads: int) -> str | None:
     return None
 
 
+def count_macs(model: torch.nn.Module, size: int = 224) -> int:
+    """Multiply-accumulates of one forward pass on a 3 x ``size`` x ``size`` input: convolutions only.
+
+    Each convolution costs (output values) x (input channels per group) x (kernel area);
+    normalisation, activations, gates' products and upsampling are left out (a few % here).
+    """
+    total = 0
+
+    def hook(conv, _inputs, output):
+        nonlocal total
+        total += output.numel() * conv.in_channels // conv.groups * conv.kernel_size[0] * conv.kernel_size[1]
+
+    convs = (torch.nn.Conv2d, torch.nn.ConvTranspose2d)
+    handles = [m.register_forward_hook(hook) for m in model.modules() if isinstance(m, convs)]
+    try:
+        with torch.no_grad():
+            model.eval()(torch.zeros(1, 3, size, size))
+    finally:
+        for handle in handles:
+            handle.remove()
+    return total
+
+
+def matmul_rate(size: int = 256, seconds: float = 0.3) -> float:
+    """This machine's float32 multiply-accumulates per second in one thread (a square matrix product)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        a, b = torch.rand(size, size), torch.rand(size, size)
+        torch.mm(a, b)
+        count, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            torch.mm(a, b)
+            count += 1
+        return count * size**3 / (time.perf_counter() - start)
+    finally:
+        torch.set_num_threads(threads)
+
+
 def _bench_crop():
     """The image-centred 224 x 224 crop of synthetic scene 0 (rendered in memory)."""
     rgb = render_scene(0).rgb
@@ -134,9 +173,18 @@ def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MO
     for name in models:
         shipped = WEIGHTS_DIR / f"{name}_rgb.pt"
         model = load_model(shipped, map_location=device)[0] if shipped.is_file() else build_model(name).eval()
-        row = {"params": count_parameters(model), "weights": "shipped" if shipped.is_file() else "random init"}
+        row = {
+            "params": count_parameters(model),
+            "macs": count_macs(model),
+            "weights": "shipped" if shipped.is_file() else "random init",
+        }
         row |= _time_model(fold_batchnorm(model).to(device), rgb, device, runs, warmup, sync)  # folded, as deployed
         result["models"][name] = row | {"warning": row_warning(row)}
+    # Machines differ by several times: each forward as a multiple of its arithmetic at this machine's
+    # one-thread matrix-product rate says how far the code is from what the machine can do.
+    result["matmul_macs_per_s"] = rate = matmul_rate()
+    for row in result["models"].values():
+        row["forward_vs_arithmetic"] = row["forward_ms"] / (1000 * row["macs"] / rate)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # not on Windows
     result["warning"] = machine_warning(load, os.cpu_count() or 1, torch.get_num_threads())
     return result
@@ -146,13 +194,19 @@ def format_benchmark(result: dict) -> str:
     """The benchmark as a small table (medians in milliseconds, and frames per second end to end)."""
     lines = [
         f"device: {result['device']}  (torch {result['torch']}, median of {result['runs']} runs)",
-        f"{'model':8s} {'params':>8s} {'preprocess':>11s} {'forward':>9s} {'post':>8s} {'end-to-end':>11s} {'fps':>7s}",
+        f"{'model':8s} {'params':>8s} {'MMACs':>6s} {'preprocess':>11s} {'forward':>9s} {'post':>8s} "
+        f"{'end-to-end':>11s} {'fps':>7s} {'forward/arithmetic':>19s}",
     ]
     for name, r in result["models"].items():
         lines.append(
-            f"{name:8s} {r['params']:8d} {r['preprocess_ms']:9.2f}ms {r['forward_ms']:7.2f}ms {r['post_ms']:6.2f}ms "
-            f"{r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f}" + ("  (!)" if r["warning"] else "")
+            f"{name:8s} {r['params']:8d} {r['macs'] / 1e6:6.1f} {r['preprocess_ms']:9.2f}ms {r['forward_ms']:7.2f}ms "
+            f"{r['post_ms']:6.2f}ms {r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f} "
+            f"{r['forward_vs_arithmetic']:18.1f}x" + ("  (!)" if r["warning"] else "")
         )
+    lines.append(
+        f"arithmetic time: MACs at this machine's one-thread matrix-product rate "
+        f"({result['matmul_macs_per_s'] / 1e9:.1f} GMAC/s)"
+    )
     lines += [f"(!) {name}: {r['warning']}" for name, r in result["models"].items() if r["warning"]]
     if result["warning"]:
         lines.append(f"warning: {result['warning']}")
@@ -193,10 +247,13 @@ def training_speed(
             training_step(net, optimiser, inputs.to(device), targets.to(device), config)
         sync()
         elapsed = time.perf_counter() - start
+    # forward + backward (inputs' and weights' gradients) is about 3 forwards of arithmetic
+    arithmetic_ms = 1000 * 3 * config.batch_size * count_macs(build_model(model)) / matmul_rate()
     return {
         "device": device_name(device),
         "torch": torch.__version__,
         "model": model,
+        "step_vs_arithmetic": 1000 * elapsed / steps / arithmetic_ms,
         "batch_size": config.batch_size,
         "input": f"rgb {config.batch_size}x3x224x224",
         "steps": steps,
@@ -212,5 +269,6 @@ def format_training_speed(result: dict) -> str:
         f"device: {result['device']}  (torch {result['torch']}, {result['steps']} steps)\n"
         f"{result['model']} training, batch {result['batch_size']}, 224 x 224, data included: "
         f"{result['steps_per_s']:.1f} steps/s ({result['ms_per_step']:.1f} ms per step, "
-        f"of which {result['data_ms']:.1f} ms preparing the batch)"
+        f"of which {result['data_ms']:.1f} ms preparing the batch); a step takes "
+        f"{result['step_vs_arithmetic']:.1f}x its arithmetic time (3 forwards' MACs at one thread's matmul rate)"
     )
