@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import sys
 import warnings
@@ -27,8 +28,8 @@ from .doctor import doctor
 from .errors import InputError
 from .evaluate import evaluate_model
 from .inference import GraspDetector
-from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
-from .over_seeds import summarise_runs
+from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
+from .over_seeds import summarise_by_kind
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
@@ -72,20 +73,23 @@ def _train(args):
 
 
 def _evaluate(args):
-    for jaccard in args.jaccard:
-        checks.between(jaccard, "--jaccard", 0, 1)
+    args.jaccard = jaccard_thresholds(args.jaccard, "--jaccard")
     checks.between(args.angle, "--angle", 0, 90, inclusive=True)
     device = resolve_device(args.device)
     for checkpoint in args.checkpoint:  # every file checked before any work
         checks.input_file(checkpoint, "checkpoint")
-    summaries = [_evaluate_one(checkpoint, args, device) for checkpoint in args.checkpoint]
-    over = summarise_runs(summaries) if len(summaries) > 1 else None
+    _refuse_repeats(args.checkpoint, [Path(c).resolve() for c in args.checkpoint], "is the same file as")
+    loaded = [load_model(checkpoint, map_location=device) for checkpoint in args.checkpoint]
+    # a copy of a checkpoint under another name would fake a zero spread just as well
+    _refuse_repeats(args.checkpoint, [_weights_digest(model) for model, _ in loaded], "holds the same weights as")
+    summaries = [_evaluate_one(c, model, config, args) for c, (model, config) in zip(args.checkpoint, loaded)]
+    groups = summarise_by_kind(summaries) if len(summaries) > 1 else None
     if args.json:
-        print(json.dumps(summaries[0] if over is None else {"runs": summaries, "over_runs": over}))
+        print(json.dumps(summaries[0] if groups is None else {"runs": summaries, "over_runs": groups}))
         return
     for summary in summaries:
         print(
-            f"{summary['checkpoint']}: {summary['model']} ({summary['input']}) on {summary['n_images']} images: "
+            f"{summary['checkpoint']}: {summary['kind']} ({summary['input']}) on {summary['n_images']} images: "
             f"{summary['split']}; crop {args.crop}"
         )
         for j, acc in summary["accuracy"].items():
@@ -93,15 +97,46 @@ def _evaluate(args):
         print(f"  point metric (centre within 20 px): {100 * summary['point_accuracy']:.1f}%")
     if args.crop == "gt_centre":
         print("(gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
-    if over is not None:
-        print(f"over the {len(summaries)} checkpoints (mean ± sd, min-max; each on its own images):")
-        for j, s in over.items():
+    for group in groups or ():
+        what = f"{group['kind']} ({group['input']})"
+        if group["accuracy"] is None:  # one run is not a spread
+            print(f"{what}: 1 checkpoint, no spread (give several runs of the same model and input for one)")
+            continue
+        images = "all on the same test images" if group["same_images"] else "each on its own images"
+        print(f"{what} over the {group['n']} checkpoints (mean ± sd, min-max; {images}):")
+        for j, s in group["accuracy"].items():
             print(f"  Jaccard > {j}: {s['mean']:5.1f} ± {s['sd']:.1f}% ({s['min']:.1f}-{s['max']:.1f})")
 
 
-def _evaluate_one(checkpoint, args, device) -> dict:
-    """Evaluate one checkpoint as ``evaluate`` was asked to; return its summary dict."""
-    model, config = load_model(checkpoint, map_location=device)
+def _refuse_repeats(checkpoints, keys, relation: str) -> None:
+    """One line naming the first two of ``checkpoints`` whose ``keys`` are equal."""
+    first = {}
+    for checkpoint, key in zip(checkpoints, keys):
+        if key in first:
+            raise InputError(
+                f"--checkpoint '{checkpoint}' {relation} '{first[key]}': give each run once "
+                "(a repeat would count as another run and fake a zero spread)"
+            )
+        first[key] = checkpoint
+
+
+def _weights_digest(model) -> str:
+    """A hash of a model's weights: two files with equal weights are one run."""
+    digest = hashlib.sha256()
+    for name, tensor in model.state_dict().items():
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def _images_digest(samples) -> str:
+    """What a run was scored on, as a short hash of its image files: equal for runs that share their images."""
+    paths = "\n".join(sorted(str(sample.rgb.resolve()) for sample in samples))
+    return hashlib.sha256(paths.encode()).hexdigest()[:12]
+
+
+def _evaluate_one(checkpoint, model, config, args) -> dict:
+    """Evaluate one loaded checkpoint as ``evaluate`` was asked to; return its summary dict."""
     trained_on = config.get("data")  # None in checkpoints that do not record it
     # Without --data: the checkpoint's own data where it still is, else the kit's default set.
     data = args.data or (trained_on if trained_on and Path(trained_on).is_dir() else _data_dir(None))
@@ -133,8 +168,11 @@ def _evaluate_one(checkpoint, args, device) -> dict:
     result = evaluate_model(model, dataset, jaccards=args.jaccard, angle_tol_deg=args.angle)
     return {
         "model": config["model"],
+        # the kind of run: an AGN trained with the attention loss is another method than the paper's AGN
+        "kind": config["model"] + ("+att" if config.get("attention_loss") else ""),
         "input": config["input"],
         "checkpoint": str(checkpoint),
+        "images": _images_digest(dataset.samples),
         "data": data,
         "trained_on": trained_on,
         "subset": subset,

@@ -9,7 +9,7 @@ from .data import GraspDataset
 from .grasp import GraspRectangle
 from .inference import grasps_from_output, predict_maps
 from .loss import grasp_loss
-from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, best_iou, point_correct
+from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, best_iou, jaccard_key, jaccard_thresholds, point_correct
 
 
 def evaluate_model(
@@ -23,12 +23,14 @@ def evaluate_model(
     """Rectangle-metric accuracy of ``model`` on every image of ``dataset`` (never augmented).
 
     Returns a dict with ``n_images``, ``accuracy`` (``{"0.25": ...}`` per Jaccard
-    threshold), ``point_accuracy`` (centre within 20 px), ``mean_iou`` (per image, the
+    threshold, keys from :func:`~agn_lite.metrics.jaccard_key`), ``point_accuracy``
+    (centre within 20 px), ``mean_iou`` (per image, the
     best IoU with a ground truth within the angle tolerance, averaged), ``loss`` and
     ``images``: per image its id, the top prediction and, per threshold, whether it passed.
     """
     if dataset.augmentation is not None:
         raise ValueError("evaluation must not use an augmented dataset")
+    keys = {jaccard_key(j): j for j in jaccard_thresholds(jaccards)}  # exact keys: 0.251 and 0.254 stay apart
     model.eval()
     loader = torch.utils.data.DataLoader(
         dataset, batch_size=batch_size, shuffle=False, num_workers=0, collate_fn=GraspDataset.collate
@@ -48,14 +50,14 @@ def evaluate_model(
                     if not grasps
                     else [round(v, 2) for v in (grasps[0].x, grasps[0].y, grasps[0].angle, grasps[0].width)],
                     "best_iou": best,
-                    "correct": {f"{j:.2f}": best > j for j in jaccards},
+                    "correct": {key: best > j for key, j in keys.items()},
                     "point_correct": point_correct(grasps, truth) if grasps else False,
                 }
             )
     n = len(images)
     return {
         "n_images": n,
-        "accuracy": {f"{j:.2f}": float(np.mean([im["correct"][f"{j:.2f}"] for im in images])) for j in jaccards},
+        "accuracy": {key: float(np.mean([im["correct"][key] for im in images])) for key in keys},
         "point_accuracy": float(np.mean([im["point_correct"] for im in images])),
         "mean_iou": float(np.mean([im["best_iou"] for im in images])),
         "loss": sum(losses) / n,

@@ -213,7 +213,14 @@ def seed_table(accuracies: dict) -> tuple[list, list]:
     rows = []
     for label, by_seed in accuracies.items():
         s = spread(by_seed.values())
-        rows.append([label, *by_seed.values(), f"{s['mean']:.1f} ± {s['sd']:.1f}", f"{s['min']:.0f}–{s['max']:.0f}"])
+        rows.append(
+            [
+                label,
+                *by_seed.values(),
+                f"{s['mean']:.1f}" + ("" if s["sd"] is None else f" ± {s['sd']:.1f}"),
+                f"{s['min']:.0f}–{s['max']:.0f}",
+            ]
+        )
     return header, rows
 
 

@@ -20,11 +20,33 @@ import math
 
 import numpy as np
 
+from .checks import between
 from .errors import InputError
 from .grasp import as_rectangle, polygon_mask, wrap_angle
 from .paper import JACCARDS
 
 ANGLE_TOLERANCE_DEG = 30.0  # the rectangle metric's angle test
+
+
+def jaccard_key(jaccard: float) -> str:
+    """The text key of a threshold in results: ``"0.25"``, ``"0.30"`` (two decimals, as Table I), ``"0.251"``.
+
+    More digits where two would change the value: keyed by ``f"{j:.2f}"`` alone, 0.251 and
+    0.254 both became "0.25" (one result overwrote the other) and 0.004 printed as 0.00.
+    """
+    short = f"{jaccard:.2f}"
+    return short if float(short) == jaccard else repr(float(jaccard))
+
+
+def jaccard_thresholds(jaccards, name: str = "jaccards") -> list[float]:
+    """``jaccards`` as a list of floats, each strictly between 0 and 1 and none given twice."""
+    values = [between(j, name, 0, 1) for j in jaccards]
+    if not values:
+        raise InputError(f"{name}: expected at least one threshold, got none")
+    for i, j in enumerate(values):
+        if j in values[:i]:
+            raise InputError(f"{name}: {jaccard_key(j)} is given twice: expected each threshold once")
+    return values
 
 
 def _as_list(pred) -> list:

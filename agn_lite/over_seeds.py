@@ -9,16 +9,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 
 def spread(values) -> dict:
-    """Mean, standard deviation (n - 1), min and max of a few numbers, e.g. one accuracy over seeds."""
+    """Mean, standard deviation (n - 1), min and max of a few numbers, e.g. one accuracy over seeds.
+
+    Rounded to 6 decimals (100 * 0.58 is 57.99999999999999 in floating point). One value
+    has no spread: its ``sd`` is None, not a reassuring 0.
+    """
     values = np.asarray(list(values), float)
+    if not len(values):
+        raise InputError("spread: expected at least one value, got none")
     return {
         "n": len(values),
-        "mean": float(values.mean()),
-        "sd": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
-        "min": float(values.min()),
-        "max": float(values.max()),
+        "mean": round(float(values.mean()), 6),
+        "sd": round(float(values.std(ddof=1)), 6) if len(values) > 1 else None,
+        "min": round(float(values.min()), 6),
+        "max": round(float(values.max()), 6),
     }
 
 
@@ -28,7 +36,33 @@ def summarise_runs(results: list[dict]) -> dict:
     ``results`` are :func:`agn_lite.evaluate.evaluate_model` results (or summaries with an ``accuracy``
     dict), e.g. seeds on one test split, or k folds each on its own.
     """
+    if not results:
+        raise InputError("summarise_runs: expected a list of results, got an empty one")
     return {j: spread(100 * r["accuracy"][j] for r in results) for j in results[0]["accuracy"]}
+
+
+def summarise_by_kind(summaries: list[dict]) -> list[dict]:
+    """One summary per model kind and input, in order of first appearance (``evaluate`` with several checkpoints).
+
+    Pooling an AGN with an FCN, or RGB with RGB-D runs, would make a spread out of
+    different methods. Each of ``summaries`` needs ``kind``, ``input``, ``checkpoint``,
+    ``images`` (what it was scored on) and ``accuracy``. A group of one run gets no spread
+    (``accuracy`` None); ``same_images`` says whether its runs were scored on the same images.
+    """
+    groups: dict[tuple, list] = {}
+    for summary in summaries:
+        groups.setdefault((summary["kind"], summary["input"]), []).append(summary)
+    return [
+        {
+            "kind": kind,
+            "input": input,
+            "n": len(runs),
+            "checkpoints": [r["checkpoint"] for r in runs],
+            "same_images": len({r["images"] for r in runs}) == 1,
+            "accuracy": summarise_runs(runs) if len(runs) > 1 else None,
+        }
+        for (kind, input), runs in groups.items()
+    ]
 
 
 def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:

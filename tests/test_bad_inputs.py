@@ -98,6 +98,7 @@ def world(tmp_path_factory) -> Path:
 
     fcn, config = build_model("fcn"), {"model": "fcn", "input": "rgb", "data": str(data)}
     save_checkpoint(w / "fcn.pt", fcn, config)
+    save_checkpoint(w / "fcn_copy.pt", fcn, config | {"seed": 7})  # the same weights under another name
     save_checkpoint(w / "rgbd.pt", build_model("fcn", "rgbd"), {"model": "fcn", "input": "rgbd"})
     save_checkpoint(w / "misfit.pt", fcn, {"model": "agn", "input": "rgb"})
     nan = build_model("fcn")
@@ -213,6 +214,17 @@ CLI_CASES = [
     ("eval-jaccard-1", ["evaluate", "--checkpoint", "fcn.pt", "--jaccard", "1"], ["--jaccard", "between 0 and 1"]),
     ("eval-jaccard-nan", ["evaluate", "--checkpoint", "fcn.pt", "--jaccard", "nan"], ["--jaccard", "got nan"]),
     ("eval-jaccard-second", ["evaluate", "--checkpoint", "fcn.pt", "--jaccard", "0.25", "-0.1"], ["--jaccard"]),
+    (
+        "eval-jaccard-twice",
+        ["evaluate", "--checkpoint", "fcn.pt", "--jaccard", "0.25", "0.3", "0.250"],
+        ["--jaccard", "0.25 is given twice"],
+    ),
+    ("eval-same-file", ["evaluate", "--checkpoint", "fcn.pt", "./fcn.pt"], ["'./fcn.pt' is the same file as 'fcn.pt'"]),
+    (
+        "eval-same-weights",
+        ["evaluate", "--checkpoint", "fcn.pt", "fcn_copy.pt"],
+        ["'fcn_copy.pt' holds the same weights as 'fcn.pt'", "zero spread"],
+    ),
     ("eval-angle-negative", ["evaluate", "--checkpoint", "fcn.pt", "--angle", "-5"], ["--angle", "from 0 to 90"]),
     ("eval-angle-nan", ["evaluate", "--checkpoint", "fcn.pt", "--angle", "nan"], ["--angle", "from 0 to 90"]),
     (

@@ -147,6 +147,51 @@ def test_k_fold_training_then_one_evaluate_over_the_folds(capsys, tiny_dataset, 
     code, text, _ = run(capsys, "evaluate", "--checkpoint", *checkpoints, "--json")
     result = json.loads(text)
     assert code == 0 and [r["n_images"] for r in result["runs"]] == [4, 4, 4]  # every image tested once
-    assert result["over_runs"]["0.25"]["n"] == 3
+    [group] = result["over_runs"]  # one model, one input: one group
+    assert group["n"] == 3 and group["accuracy"]["0.25"]["n"] == 3 and not group["same_images"]
     code, text, _ = run(capsys, "evaluate", "--checkpoint", *checkpoints)
-    assert code == 0 and "over the 3 checkpoints" in text
+    assert code == 0 and "fcn (rgb) over the 3 checkpoints" in text and "each on its own images" in text
+
+
+def _random_checkpoint(folder, model, input="rgb", seed=0, **config):
+    import torch
+
+    torch.manual_seed(seed)
+    path = folder / f"{model}_{input}_{seed}_{len(config)}.pt"
+    save_checkpoint(path, build_model(model, input), {"model": model, "input": input, "seed": seed, **config})
+    return str(path)
+
+
+def test_evaluate_summarises_per_model_kind_and_input(capsys, tiny_dataset, tmp_path):
+    """AGN, AGN+att, FCN, FCN RGB-D: no pooled spread; two FCN seeds on the same images: one spread."""
+    mixed = [
+        _random_checkpoint(tmp_path, "agn"),
+        _random_checkpoint(tmp_path, "agn", seed=1, attention_loss=0.5),
+        _random_checkpoint(tmp_path, "fcn"),
+        _random_checkpoint(tmp_path, "fcn", "rgbd"),
+    ]
+    data = ["--data", str(tiny_dataset), "--subset", "all"]
+    code, text, err = run(capsys, "evaluate", "--checkpoint", *mixed, *data, "--json")
+    assert code == 0, err
+    groups = json.loads(text)["over_runs"]
+    assert code == 0 and [(g["kind"], g["input"], g["n"]) for g in groups] == [
+        ("agn", "rgb", 1),
+        ("agn+att", "rgb", 1),
+        ("fcn", "rgb", 1),
+        ("fcn", "rgbd", 1),
+    ]
+    assert all(g["accuracy"] is None for g in groups)  # one run is no spread
+    code, text, _ = run(capsys, "evaluate", "--checkpoint", *mixed, *data)
+    assert code == 0 and "±" not in text and text.count("no spread") == 4
+    seeds = [_random_checkpoint(tmp_path, "fcn", seed=s) for s in (1, 2)]
+    code, text, _ = run(capsys, "evaluate", "--checkpoint", *seeds, *data)
+    assert code == 0 and "fcn (rgb) over the 2 checkpoints" in text and "all on the same test images" in text
+
+
+def test_evaluate_keys_thresholds_by_their_exact_value(capsys, tiny_dataset, tmp_path):
+    checkpoint = _random_checkpoint(tmp_path, "fcn")
+    argv = ["evaluate", "--checkpoint", checkpoint, "--data", str(tiny_dataset), "--subset", "all"]
+    code, text, _ = run(capsys, *argv, "--jaccard", "0.251", "0.254", "0.3", "0.004", "--json")
+    assert code == 0 and list(json.loads(text)["accuracy"]) == ["0.251", "0.254", "0.30", "0.004"]
+    code, text, _ = run(capsys, *argv, "--jaccard", "0.004")
+    assert code == 0 and "Jaccard > 0.004," in text and "0.00," not in text

@@ -18,7 +18,7 @@ def test_spread_against_hand_numbers():
         "min": 70.0,
         "max": 76.0,
     }
-    assert spread([5.0])["sd"] == 0.0
+    assert spread([5.0])["sd"] is None  # one run: no spread, not a zero one
 
 
 def test_summaries_are_percent_per_threshold():

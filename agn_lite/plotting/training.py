@@ -247,7 +247,8 @@ def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jac
             x = k + 0.16 * (j - (len(by_seed) - 1) / 2)
             ax.plot(x, value, "o", color=f"C{k}", markersize=7, zorder=3)
             ax.annotate(str(seed), (x, value), xytext=(6, -3), textcoords="offset points", fontsize=7)
-        ax.text(k + 0.36, s["mean"], f"{s['mean']:.1f} ± {s['sd']:.1f}", va="center", fontsize=8)
+        sd = "" if s["sd"] is None else f" ± {s['sd']:.1f}"  # one seed has no spread
+        ax.text(k + 0.36, s["mean"], f"{s['mean']:.1f}{sd}", va="center", fontsize=8)
     title = "each dot one seed (labelled), bar: mean ± sd"
     if n_images:
         step = 100 / n_images
