@@ -27,6 +27,8 @@ from .device import resolve_device
 from .doctor import doctor
 from .errors import InputError
 from .evaluate import evaluate_model
+from .grasp import Grasp
+from .images import shrink_for_network
 from .inference import GraspDetector
 from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
 from .over_seeds import summarise_by_kind
@@ -202,7 +204,17 @@ def _predict(args):
             f"use a depth or rgbd checkpoint, or leave out --depth"
         )
     rgb, depth = load_images(args.image if detector.input != "depth" else None, args.depth)
-    grasps = detector(rgb, depth, n=args.n)
+    # the upload page's step too: a photo larger than the networks' scale is shrunk to it first
+    # (an 8000 x 6000 photo took 32 s and 3.5 GB, and its grasp missed the object)
+    small_rgb, small_depth = (None if x is None else shrink_for_network(x) for x in (rgb, depth))
+    full, small = (rgb, small_rgb) if rgb is not None else (depth, small_depth)
+    factor = full.shape[1] / small.shape[1]  # 1 for an image already at the networks' scale
+    if factor > 1 and not args.json:
+        print(
+            f"'{args.image if rgb is not None else args.depth}' is {full.shape[1]} x {full.shape[0]} px: shrunk to "
+            f"{small.shape[1]} x {small.shape[0]} px (the networks' scale) first; grasps are in the original's pixels"
+        )
+    grasps = [_scaled(g, factor) for g in detector(small_rgb, small_depth, n=args.n)]
     if args.out:
         canvas = rgb if rgb is not None else depth_to_rgb(depth)
         encoded, image = cv2.imencode(
@@ -223,7 +235,16 @@ def _predict(args):
         for g in grasps
     ]
     if args.json:
-        print(json.dumps({"image": args.image, "grasps": rows}))
+        print(
+            json.dumps(
+                {
+                    "image": args.image,
+                    "size": [full.shape[1], full.shape[0]],
+                    "network_scale": round(1 / factor, 4),
+                    "grasps": rows,
+                }
+            )
+        )
     else:
         for i, r in enumerate(rows, 1):
             print(
@@ -234,6 +255,13 @@ def _predict(args):
             print("no grasp above the quality threshold")
         if args.out:
             print(f"overlay written to {args.out}")
+
+
+def _scaled(grasp: Grasp, factor: float) -> Grasp:
+    """A grasp found on the shrunk image, in the original image's pixels."""
+    return Grasp(
+        grasp.x * factor, grasp.y * factor, grasp.angle, grasp.width * factor, grasp.length * factor, grasp.quality
+    )
 
 
 def _bench(args):

@@ -25,6 +25,7 @@ import numpy as np
 
 from .checks import input_file
 from .errors import InputError
+from .images import check_bytes, check_image, check_size
 
 _LABEL_NAME = re.compile(r"pcd(\d+)cpos\.txt$")
 
@@ -54,14 +55,18 @@ def _quiet_decoders():
 
 
 def _read_image(path, flags) -> np.ndarray:
+    """Read an image the way every user image is read: the checks of :mod:`agn_lite.images`, then decoding."""
     path = input_file(path, "image")
-    # imdecode(fromfile) rather than imread: it also opens non-ASCII paths on Windows.
     try:
-        data = np.fromfile(str(path), dtype=np.uint8)
+        check_bytes(str(path), path.stat().st_size)  # before reading: a 5 GB file is refused unread
+        content = path.read_bytes()
     except OSError as e:
         raise InputError(f"cannot read '{path}' ({e.strerror})") from None
-    if data.size == 0:
+    if not content:
         raise InputError(f"cannot decode '{path}': the file is empty (0 bytes)")
+    check_image(str(path), content)  # a PNG/JPEG header's width and height, before decoding them
+    # imdecode rather than imread: it also opens non-ASCII paths on Windows.
+    data = np.frombuffer(content, np.uint8)
     image, as_is = decode_image(data, flags), None
     if image is None and flags != cv2.IMREAD_UNCHANGED:
         as_is = decode_image(data, cv2.IMREAD_UNCHANGED)  # an image after all, just not a colour one?
@@ -72,6 +77,7 @@ def _read_image(path, flags) -> np.ndarray:
         )
     if image is None:
         raise InputError(f"cannot decode '{path}': not a valid image file (corrupt or wrong format)")
+    check_size(str(path), image.shape[1], image.shape[0])  # formats without a header check (TIFF, BMP)
     return image
 
 
@@ -165,8 +171,8 @@ def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]
     Each label file is paired with the ``pcdXXXXr.png`` beside it (and ``d.tiff`` /
     ``cneg.txt`` when present). A label file without its RGB image is skipped with a
     warning naming it: one broken sample should not stop a whole training run.
-    A missing folder, or one without any sample, raises
-    :class:`~agn_lite.errors.InputError`. Introduced in notebook 01.
+    Hidden folders (``.name``) are not searched. A missing folder, one without any
+    sample, or one holding an id twice raises :class:`~agn_lite.errors.InputError`. Introduced in notebook 01.
     """
     root = Path(root)
     if not root.is_dir():
@@ -174,12 +180,19 @@ def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]
         raise InputError(
             f"{problem} (expected a folder of Cornell-format files such as pcd0100r.png and pcd0100cpos.txt)"
         )
-    samples, missing, tables = [], [], {}
-    for label in root.rglob("pcd*cpos.txt"):
+    samples, missing, tables, seen = [], [], {}, {}
+    for label in sorted(root.rglob("pcd*cpos.txt")):
         match = _LABEL_NAME.match(label.name)
-        if not match:
+        # hidden folders (.git, .ipynb_checkpoints, a generator's leftover temporary copy) hold no samples
+        if not match or any(part.startswith(".") for part in label.relative_to(root).parent.parts):
             continue
         sample_id, folder = match.group(1), label.parent
+        if sample_id in seen:  # two copies of an image could land in train and test alike
+            raise InputError(
+                f"sample id {sample_id} appears twice under '{root}': '{seen[sample_id]}' and '{label}' "
+                f"(expected each pcdXXXX once: remove the copy)"
+            )
+        seen[sample_id] = label
         rgb = folder / f"pcd{sample_id}r.png"
         if not rgb.is_file():
             missing.append(label)

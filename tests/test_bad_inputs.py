@@ -88,7 +88,7 @@ def world(tmp_path_factory) -> Path:
     cv2.imwrite(str(w / "img.png"), image)
     cv2.imwrite(str(w / "existing.png"), image)
     cv2.imwrite(str(w / "depth.tiff"), np.full((48, 64), 0.6, np.float32))
-    cv2.imwrite(str(w / "depth_small.tiff"), np.full((24, 32), 0.6, np.float32))
+    cv2.imwrite(str(w / "depth_small.tiff"), np.full((40, 48), 0.6, np.float32))
     png = (w / "img.png").read_bytes()
     (w / "trunc.png").write_bytes(png[: len(png) // 2])
     (w / "empty.png").write_bytes(b"")

@@ -56,14 +56,14 @@ def test_corrupt_and_missing_images(tmp_path):
 
 
 def test_rgb_is_rgb_not_bgr(tmp_path):
-    bgr = np.zeros((4, 4, 3), np.uint8)
+    bgr = np.zeros((32, 32, 3), np.uint8)
     bgr[..., 2] = 255  # red in OpenCV's BGR order
     cv2.imwrite(str(tmp_path / "red.png"), bgr)
     assert load_rgb(tmp_path / "red.png")[0, 0].tolist() == [255, 0, 0]
 
 
 def test_depth_holes_are_filled(tmp_path):
-    depth = np.full((20, 20), 0.7, np.float32)
+    depth = np.full((32, 32), 0.7, np.float32)
     depth[5, 5], depth[10:12, 10:12] = np.nan, 0
     cv2.imwrite(str(tmp_path / "d.tiff"), depth)
     filled = load_depth(tmp_path / "d.tiff")
@@ -72,7 +72,7 @@ def test_depth_holes_are_filled(tmp_path):
 
 
 def test_rgb_image_is_not_a_depth_image(tmp_path):
-    cv2.imwrite(str(tmp_path / "x.png"), np.zeros((4, 4, 3), np.uint8))
+    cv2.imwrite(str(tmp_path / "x.png"), np.zeros((32, 32, 3), np.uint8))
     with pytest.raises(InputError, match="single-channel float32"):
         load_depth(tmp_path / "x.png")
 

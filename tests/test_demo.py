@@ -135,13 +135,13 @@ def test_huge_files_are_refused_before_decoding(scene):
     with pytest.raises(InputError) as error:
         upload.decode_upload("scan.png", too_many_bytes)
     assert str(error.value).startswith("'scan.png' is 20.0 MB: too large, expected a PNG or JPEG of at most 20 MB")
-    # a small file whose header says 10000 x 5000 px: refused from the header, never decoded
+    # a small file whose header says 10000 x 6000 px: refused from the header, never decoded
     data = bytearray(encode(scene[:40, :40]))
-    data[16:24] = struct.pack(">II", 10000, 5000)
+    data[16:24] = struct.pack(">II", 10000, 6000)
     with pytest.raises(InputError) as error:
         upload.decode_upload("panorama.png", bytes(data))
     assert str(error.value) == (
-        "'panorama.png' is 10000 x 5000 px (50 megapixels): too large, expected at most 40 megapixels"
+        "'panorama.png' is 10000 x 6000 px (60 megapixels): too large, expected at most 50 megapixels"
     )
 
 
