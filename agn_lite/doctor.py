@@ -1,4 +1,7 @@
-"""``agn_lite.doctor()`` / ``python -m agn_lite doctor``: why don't my sliders show?
+"""``agn_lite.doctor()`` / ``python -m agn_lite doctor``: why don't my sliders show, what is missing?
+
+Standard library only at import time: it is the command for broken environments, so it
+must run where numpy, OpenCV or torch cannot be imported, and say which.
 
 Widgets fail when the kernel's ``ipywidgets`` and the front end's
 ``jupyterlab_widgets`` do not match, when the notebook runs in a kernel from another
@@ -36,6 +39,18 @@ If sliders do not appear ("Error displaying widget: model not found", or nothing
   Every figure is also drawn statically above its widget, so the lesson reads without them."""
 
 
+#: The modules the kit imports, with the package that provides each: doctor tries to import them,
+#: since a package can be listed as installed and still fail to import (a broken or half-removed install).
+MODULES = {
+    "numpy": "numpy",
+    "cv2": "opencv-python-headless",
+    "torch": "torch",
+    "matplotlib": "matplotlib",
+    "shapely": "shapely",
+    "ipywidgets": "ipywidgets",
+}
+
+
 def versions() -> dict[str, str]:
     """Installed version of each package that matters for the lessons ('missing' if absent)."""
     found = {}
@@ -60,6 +75,17 @@ def problems(found: dict[str, str]) -> list[str]:
     return issues
 
 
+def import_problems() -> list[str]:
+    """One line per module of :data:`MODULES` that cannot be imported, with what to install."""
+    issues = []
+    for module, package in MODULES.items():
+        try:
+            importlib.import_module(module)
+        except Exception as e:  # ImportError, or whatever a broken package raises while loading
+            issues.append(f"cannot import {module} ({type(e).__name__}: {e}): python -m pip install {package}")
+    return issues
+
+
 def doctor() -> bool:
     """Print versions, the Python in use and advice; return True when nothing looks wrong. Notebook 01."""
     found = versions()
@@ -73,9 +99,9 @@ def doctor() -> bool:
             f"torch device: {'cuda (' + torch.cuda.get_device_name() + ')' if torch.cuda.is_available() else 'cpu'}"
             f", {torch.get_num_threads()} threads"
         )
-    except ImportError:
+    except Exception:  # reported below with the other modules that cannot be imported
         pass
-    issues = problems(found)
+    issues = import_problems() + problems(found)
     for issue in issues:
         print(f"PROBLEM: {issue}")
     print("\n" + ADVICE)

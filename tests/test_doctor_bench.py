@@ -69,3 +69,40 @@ def test_thread_policy(monkeypatch):
         assert use_threads(2) == 2 and torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+# A sitecustomize that makes cv2 and torch unimportable, as in an environment where they are missing.
+_HIDE = """
+import sys
+
+class _Hide:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("cv2", "torch"):
+            raise ModuleNotFoundError(f"No module named {name!r}")
+        return None
+
+sys.meta_path.insert(0, _Hide())
+"""
+
+
+def test_doctor_runs_without_cv2_and_torch_and_says_they_are_missing(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "sitecustomize.py").write_text(_HIDE)
+    env = os.environ | {"PYTHONPATH": str(tmp_path)}
+    repo = Path(__file__).resolve().parents[1]
+
+    def run(*argv):
+        return subprocess.run(
+            [sys.executable, "-m", "agn_lite", *argv], cwd=repo, env=env, capture_output=True, text=True, timeout=60
+        )
+
+    doctor = run("doctor")
+    assert doctor.returncode == 0 and "Traceback" not in doctor.stderr, doctor.stderr
+    assert "PROBLEM: cannot import cv2" in doctor.stdout and "opencv-python-headless" in doctor.stdout
+    assert "PROBLEM: cannot import torch" in doctor.stdout and "cannot import numpy" not in doctor.stdout
+    other = run("bench")  # any other command: one line that points at doctor
+    assert other.returncode == 2 and other.stderr.count("\n") == 1 and "agn_lite doctor" in other.stderr
