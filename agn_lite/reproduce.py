@@ -28,6 +28,7 @@ from __future__ import annotations
 import concurrent.futures
 import json
 import multiprocessing
+import multiprocessing.managers
 import os
 from pathlib import Path
 
@@ -40,7 +41,7 @@ from tqdm.auto import tqdm  # noqa: E402
 
 from .attention import alpha_statistics, gate_mode  # noqa: E402
 from .bench import benchmark, training_speed  # noqa: E402
-from .checkpoint import load_model, read_checkpoint, write_json  # noqa: E402
+from .checkpoint import atomic_write, load_model, read_checkpoint, write_json  # noqa: E402
 from .data import CROPS, GraspDataset  # noqa: E402
 from .device import resolve_device, use_threads  # noqa: E402
 from .errors import InputError  # noqa: E402
@@ -51,6 +52,7 @@ from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa
 from .report import LABELS, markdown_report  # noqa: E402
 from .synthetic import FIRST_ID, ensure_dataset, label_ceiling, read_marker  # noqa: E402
 from .train import TrainConfig, train  # noqa: E402
+from .workers import exit_with_parent  # noqa: E402
 
 #: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
 MODELS = {
@@ -157,21 +159,35 @@ def _train_all(jobs: dict, out_dir: Path, device: str) -> None:
         return
     # spawn: a clean interpreter per worker (fork after torch has started its threads can hang)
     context = multiprocessing.get_context("spawn")
-    with context.Manager() as manager, concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-        events = manager.Queue()
-        futures = [
-            pool.submit(_train_job, config, str(out_dir / name), device, state, max(1, cores // workers), events)
-            for name, (config, state) in todo.items()
-        ]
-        pending = set(futures)
-        while pending:
-            done, pending = concurrent.futures.wait(pending, timeout=0.5)
-            while not events.empty():
-                events.get()
-                bar.update()
-            for future in done:
-                future.result()  # re-raises a worker's error here
-    bar.close()
+    manager = multiprocessing.managers.SyncManager(ctx=context)
+    manager.start(exit_with_parent, (os.getpid(),))  # the manager, too, goes when this process does
+    pool = concurrent.futures.ProcessPoolExecutor(
+        workers, mp_context=context, initializer=exit_with_parent, initargs=(os.getpid(),)
+    )
+    try:
+        with manager, pool:
+            events = manager.Queue()
+            futures = [
+                pool.submit(_train_job, config, str(out_dir / name), device, state, max(1, cores // workers), events)
+                for name, (config, state) in todo.items()
+            ]
+            pending = set(futures)
+            while pending:
+                done, pending = concurrent.futures.wait(pending, timeout=0.5)
+                while not events.empty():
+                    events.get()
+                    bar.update()
+                for future in done:
+                    future.result()  # re-raises a worker's error here
+    except concurrent.futures.process.BrokenProcessPool:
+        # a worker was killed (by a user, or by the system when memory ran out): every epoch
+        # finished so far is in its run's last.pt, and a rerun resumes from there
+        raise InputError(
+            f"a training worker of 'reproduce' was killed before its run finished: the epochs done are "
+            f"kept in {out_dir}; run the same command again to resume"
+        ) from None
+    finally:
+        bar.close()
 
 
 class _Ticker:
@@ -269,7 +285,7 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     }
     write_json(out_dir / "results.json", results)
     report = out_dir / "report.md"
-    report.write_text(markdown_report(results))
+    atomic_write(report, lambda f: f.write(markdown_report(results).encode()))
     return report
 
 
@@ -280,10 +296,15 @@ def _without_images(value):
     return value
 
 
+def _save(fig, path: Path, dpi: int) -> None:
+    """``fig`` as a PNG at ``path``, whole or not at all; a full disk is one line, as in ``train``."""
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight"))
+
+
 def _figures(out_dir: Path, histories: dict, jobs: dict) -> None:
     """curves.png (every run), grasp_maps.png (FCN vs AGN, seed 0), attention.png (AGN vs AGN+att α)."""
     plot_history({name.replace("_seed", " s"): h for name, h in histories.items()})
-    plt.gcf().savefig(out_dir / "curves.png", dpi=110, bbox_inches="tight")
+    _save(plt.gcf(), out_dir / "curves.png", dpi=110)
     plt.close("all")
     config = next(iter(jobs.values()))
     dataset = GraspDataset(config.splits()[2][:3], config.output_size, config.input)
@@ -291,9 +312,9 @@ def _figures(out_dir: Path, histories: dict, jobs: dict) -> None:
     models = {name: load_model(out_dir / f"{name}_seed{seed}" / "best.pt")[0] for name in ("fcn", "agn", "agn+att")}
     data = collect({LABELS[n]: models[n] for n in ("fcn", "agn")}, dataset)
     plot_comparison(data.images, data.truths, data.outputs)
-    plt.gcf().savefig(out_dir / "grasp_maps.png", dpi=90, bbox_inches="tight")
+    _save(plt.gcf(), out_dir / "grasp_maps.png", dpi=90)
     plt.close("all")
     gated = {RUN_LABELS[n]: models[n] for n in ("agn", "agn+att")}
     fig = draw_attention_grid(gated, data, count=len(dataset), opacity=0.5, stretch=False)  # α on one 0..1 scale
-    fig.savefig(out_dir / "attention.png", dpi=90, bbox_inches="tight")
+    _save(fig, out_dir / "attention.png", dpi=90)
     plt.close("all")
