@@ -18,6 +18,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from . import checks
 from .grasp import GraspRectangle, polygon_mask
 
 GATES = {1: "gate 1 (fine, H/4)", 2: "gate 2 (coarse, H/8)"}
@@ -72,6 +73,8 @@ class gate_mode:
     """
 
     def __init__(self, model, mode: str, *which: int):
+        if which:  # switching no gate is fine on any model
+            checks.gated(model, "gate_mode: model")
         self.mode, self.gates = mode, [getattr(model, f"gate{k}") for k in which]
 
     def __enter__(self):
@@ -97,6 +100,7 @@ def attention_maps(model, x, off=()) -> tuple[np.ndarray, dict]:
     Returns ``(output, alphas)``: the raw 4 x H x W maps and ``{1: alpha1, 2: alpha2}``
     (numpy, at each gate's resolution: H/4 and H/8). Notebook 04.
     """
+    checks.gated(model, "attention_maps: model")
     import torch  # noqa: PLC0415 (see the module docstring)
 
     with gates_off(model, *off), torch.inference_mode():

@@ -108,3 +108,40 @@ def output_file(path, name: str, inputs=(), overwrite: bool = False, suffixes=No
             raise InputError(f"{name} '{path}' already exists: choose another name, or pass --overwrite to replace it")
     _writable(path.parent, name, path)
     return path
+
+
+# --- the lessons' helper functions: a wrong-type argument is one line, not an error 11 frames deep ---
+
+
+def image(value, name: str = "image"):
+    """``value`` if it is an image array (H x W or H x W x 3/4, at least 1 x 1); a path or None is a mistake."""
+    import numpy as np  # here: checks is imported by the command line before numpy is needed
+
+    if isinstance(value, (str, os.PathLike)):
+        raise InputError(f"{name}: expected an image array, got the path {str(value)!r} (read it with agn.load_rgb)")
+    if not isinstance(value, np.ndarray) or value.ndim not in (2, 3) or 0 in value.shape[:2]:
+        got = f"an array of shape {value.shape}" if isinstance(value, np.ndarray) else repr(value)[:60]
+        raise InputError(f"{name}: expected an image array (H x W x 3), got {got}")
+    if value.ndim == 3 and value.shape[2] not in (1, 3, 4):
+        raise InputError(f"{name}: expected an image array (H x W x 3), got shape {value.shape}")
+    return value
+
+
+def not_empty(value, name: str, what: str):
+    """``value`` as a list, if it is a non-empty collection of ``what`` (e.g. "grasp rectangles")."""
+    if value is None or isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise InputError(f"{name}: expected a list of {what}, got {value!r}"[:200])
+    items = list(value.values()) if isinstance(value, dict) else list(value)
+    if not items:
+        raise InputError(f"{name}: expected at least one of {what}, got an empty {type(value).__name__}")
+    return value
+
+
+def gated(model, name: str = "model"):
+    """``model`` if it is an AGN (it has attention gates); an FCN or GG-CNN has no α to show."""
+    if getattr(model, "gate1", None) is None or getattr(model, "gate2", None) is None:  # FCN: an AGN without
+        raise InputError(
+            f"{name}: expected an AGN (a model with attention gates), got {type(model).__name__} "
+            "(FCN and GG-CNN have no gates)"
+        )
+    return model

@@ -45,7 +45,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import HTML, display
 
-from . import plotting
+from . import checks, plotting
 from .attention import GATES, alpha_inside_outside, attention_maps
 from .grasp import Grasp, GraspRectangle
 from .maps import decode, detect_grasps, draw_maps
@@ -93,13 +93,20 @@ class View:
     """
 
     figure = None
+    error = None  # why the last draw failed, in one line (None when it worked)
 
     def _connect(self, **controls) -> widgets.Output:
         self.output = widgets.interactive_output(self._redraw, controls)
         return self.output
 
     def _redraw(self, **values) -> None:
-        self.figure = self.update(**values)
+        try:
+            figure = self.update(**values)
+        except Exception as e:  # noqa: BLE001 -- shown in the view as one line; the notebook keeps running
+            self.error = f"{type(self).__name__} could not draw: {type(e).__name__}: {e}".replace("\n", " ")
+            print(self.error)
+            return
+        self.figure, self.error = figure, None
         display(self.figure)
         plt.close(self.figure)
 
@@ -115,6 +122,8 @@ class View:
         each explorer is one figure, under its controls, with no static copy beside it.
         """
         bundle = self.widget._repr_mimebundle_(include=include, exclude=exclude)
+        if self.figure is None:  # the first draw failed: say why, instead of a figure that is not there
+            return bundle | {"text/plain": self.error or f"{type(self).__name__}: no figure drawn yet"}
         buffer = io.BytesIO()
         self.figure.savefig(buffer, format="png", dpi=72, bbox_inches="tight")
         return bundle | {"image/png": base64.b64encode(buffer.getvalue()).decode("ascii")}
@@ -167,6 +176,7 @@ def grasp_explorer(image: np.ndarray, grasp) -> GraspExplorer:
     ``.width``, ``.length``; state ``.grasp``, ``.rectangle``, ``.vector_text`` (HTML),
     ``.figure``; ``.widget`` to display.
     """
+    checks.image(image, "grasp_explorer: image")
     grasp = grasp.to_grasp(quality=1.0) if isinstance(grasp, GraspRectangle) else grasp
     return GraspExplorer(image, grasp)
 
@@ -225,6 +235,8 @@ def maps_explorer(image: np.ndarray, rectangles, size: int = 224, centre=None) -
     ``.zoom``; state ``.crop``, ``.rectangles`` (in crop pixels), ``.maps``
     (quality, angle, width), ``.stats_text``, ``.figure``; ``.widget`` to display.
     """
+    checks.image(image, "maps_explorer: image")
+    checks.not_empty(rectangles, "maps_explorer: rectangles", "grasp rectangles")
     return MapsExplorer(image, rectangles, size, centre)
 
 
@@ -330,8 +342,7 @@ def attention_explorer(model, data: SimpleNamespace, name: str = "AGN") -> Atten
     on), ``.grasp``, ``.alpha_inside`` / ``.alpha_outside``, ``.info`` (HTML), ``.figure``;
     ``.widget`` to display.
     """
-    if getattr(model, "gate1", None) is None:
-        raise ValueError(f"{type(model).__name__} has no attention gates (use an AGN)")
+    checks.gated(model, "attention_explorer: model")
     return AttentionExplorer(model, data, name)
 
 

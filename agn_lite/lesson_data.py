@@ -27,6 +27,7 @@ from types import SimpleNamespace
 import numpy as np
 import torch
 
+from . import checks
 from .attention import alpha_inside_outside, attention_maps, gate_mode
 from .checkpoint import load_history, load_model, shipped_results
 from .data import GraspDataset, crop_transform, warp_crop
@@ -75,6 +76,8 @@ def augmented_crop(
     rectangles still fit the moved image. Returns ``(crop, rectangles_in_crop, matrix)``.
     Notebook 02.
     """
+    checks.image(image, "augmented_crop: image")
+    checks.not_empty(rectangles, "augmented_crop: rectangles", "grasp rectangles")
     rectangles = [as_rectangle(r) for r in rectangles]
     if centre is None:
         centre = np.concatenate([r.corners for r in rectangles]).mean(axis=0)
@@ -91,6 +94,9 @@ def collect(models: dict, dataset: GraspDataset, indices=None, top_n: int = 1, b
     ``top_n`` best grasps per image). The views and the comparison figures share it.
     Notebooks 03-05 and ``reproduce``'s figures.
     """
+    checks.not_empty(models, "collect: models", "{name: model} entries")
+    if indices is not None:
+        checks.not_empty(indices, "collect: indices", "image indices")
     indices = list(range(len(dataset))) if indices is None else [int(i) for i in indices]
     items = [dataset[i] for i in indices]
     inputs = torch.stack([x for x, _, _ in items])
@@ -117,6 +123,7 @@ def attention_summary(model, data: SimpleNamespace) -> list[list]:
 
     ``data`` comes from :func:`collect`. Notebook 04's table.
     """
+    checks.gated(model, "attention_summary: model")
     rows = []
     for k, (x, image, truths) in enumerate(zip(data.inputs, data.images, data.truths)):
         _, alphas = attention_maps(model, x)
@@ -149,6 +156,7 @@ def gate_ablations(models: dict, dataset: GraspDataset, jaccard: str = "0.25") -
     Returns one row per setting: its label, then one accuracy per model. The models'
     gates are left as they were. Notebook 04's ablation table.
     """
+    checks.not_empty(models, "gate_ablations: models", "{name: AGN} entries")
     rows = []
     for label, mode, gates in GATE_ABLATIONS:
         row = [label]

@@ -85,6 +85,8 @@ class Case:
 def read_numbers(got, expected):
     """``got`` as a float when ``expected`` is a number, else as a float array shaped like ``expected``; or None."""
     try:
+        if isinstance(got, (str, bytes)) or np.asarray(got).dtype.kind in "US":
+            return None  # text such as '0.5' is not the number 0.5, although numpy would convert it
         value = np.asarray(got, dtype=float).reshape(np.shape(expected))
     except (TypeError, ValueError):
         return None

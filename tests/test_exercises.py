@@ -203,6 +203,8 @@ class PaintedAlpha(torch.nn.Module):
     """Stands in for an AGN: alpha is the input's first channel (1 on the painted label, 0 elsewhere),
     pooled onto each gate's grid, so a right function must find inside ~1 and elsewhere ~0."""
 
+    gate1 = gate2 = torch.nn.Identity()  # it has gates, as far as the lesson helpers' checks go
+
     def forward(self, x, return_attention=False):
         a = x[:, :1]
         return x, [torch.nn.functional.avg_pool2d(a, 8), torch.nn.functional.avg_pool2d(a, 4)]

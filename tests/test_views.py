@@ -191,7 +191,7 @@ def test_attention_explorer_gate_labels_fit_and_raw_quality_is_explained(painted
 
 def test_attention_explorer_refuses_a_model_without_gates(painted):
     data = lesson_data.collect({"FCN": FCN()}, painted, indices=[0])
-    with pytest.raises(ValueError, match="no attention gates"):
+    with pytest.raises(ValueError, match="expected an AGN"):
         interactive.attention_explorer(FCN(), data)
 
 

@@ -6,6 +6,7 @@ import cv2
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .. import checks
 from ..attention import GATES, alpha_inside_outside, alpha_mask, attention_maps, gate_mode
 from ..maps import decode, detect_grasps
 from .common import GT_COLOUR, PRED_COLOUR, _colorbar, _off
@@ -88,6 +89,7 @@ def draw_alpha_scales(model, data, index: int = 0):
     :func:`draw_attention_grid`. Returns the figure: the image, then per gate (2, then 1)
     its absolute and its stretched panel.
     """
+    checks.gated(model, "draw_alpha_scales: model")
     image, truths = data.images[index], data.truths[index]
     _, alphas = attention_maps(model, data.inputs[index])
     fig, axes = plt.subplots(1, 5, figsize=(13, 2.9))
@@ -124,6 +126,7 @@ def draw_gate_ablations(models: dict, data, index: int = 0):
     it can exceed 1: colours stop at 1 (the colour bar's arrow) and each title gives the
     map's maximum. ``data`` as for :func:`draw_attention_grid`. Returns the figure.
     """
+    checks.not_empty(models, "draw_gate_ablations: models", "{name: AGN} entries")
     image, truths, x = data.images[index], data.truths[index], data.inputs[index]
     fig, axes = plt.subplots(len(models), 1 + len(ABLATION_PANELS), figsize=(10, 2.6 * len(models)), squeeze=False)
     for row, (label, model) in enumerate(models.items()):
@@ -149,6 +152,7 @@ def plot_alpha_histograms(model, data, axes=None):
 
     ``data`` as for :func:`draw_attention_grid`. Notebook 04. Returns the axes.
     """
+    checks.gated(model, "plot_alpha_histograms: model")
     values = {gate: {"inside": [], "elsewhere": []} for gate in (2, 1)}
     for x, image, truths in zip(data.inputs, data.images, data.truths):
         _, alphas = attention_maps(model, x)

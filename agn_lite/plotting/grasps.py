@@ -8,6 +8,7 @@ import cv2
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .. import checks
 from ..grasp import as_rectangle
 from .common import FAIL_COLOUR, GT_COLOUR, PRED_RGB, _off
 
@@ -18,6 +19,7 @@ def draw_grasps(rgb: np.ndarray, items, color=PRED_RGB, thickness: int = 2) -> n
     The jaws are the edges p1->p2 and p3->p0 (see :mod:`agn_lite.grasp`); drawing them
     thicker shows where the gripper's fingers go. Used by ``predict --out``.
     """
+    checks.image(rgb, "draw_grasps: rgb")
     canvas = np.ascontiguousarray(rgb).copy()
     for item in items:
         p = np.round(as_rectangle(item).corners).astype(np.int32)
@@ -42,6 +44,7 @@ def draw_grasp(image: np.ndarray, grasp, ax=None, zoom: float | None = None):
 
     ``zoom`` (pixels) crops the view to a square of that side around the grasp. Notebook 01.
     """
+    checks.image(image, "draw_grasp: image")
     rect = as_rectangle(grasp)
     g = rect.to_grasp()
     if ax is None:
@@ -72,6 +75,7 @@ def draw_grasp_pair(image: np.ndarray, grasp, zoom: float | None = None):
     The close-up is a square of side ``zoom`` px (default: three times the grasp's
     larger side, at least 90 px) around the grasp. Returns the figure.
     """
+    checks.image(image, "draw_grasp_pair: image")
     rect = as_rectangle(grasp)
     g = rect.to_grasp()
     zoom = zoom or max(3 * max(g.width, g.length), 90)
@@ -94,6 +98,8 @@ def draw_labels(image: np.ndarray, positives, negatives=(), margin: float = 25):
     around all of the rectangles, plus ``margin`` px each side) draw them thin and keep
     the two kinds apart. Returns the figure (notebook 01).
     """
+    checks.image(image, "draw_labels: image")
+    checks.not_empty(positives, "draw_labels: positives", "grasp rectangles")
     rects = [as_rectangle(r) for r in (*positives, *negatives)]
     if rects:
         corners = np.concatenate([r.corners for r in rects])

@@ -7,6 +7,7 @@ import math
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .. import checks
 from ..paper import JACCARDS
 from .common import FAIL_COLOUR, GT_COLOUR, PASS_COLOUR, PRED_COLOUR
 from .grasps import plot_rectangles
@@ -19,6 +20,7 @@ def plot_jaccard_sweep(results: dict, paper: dict | None = None, ax=None):
     ``paper`` maps a name to its Table I row (:data:`agn_lite.paper.TABLE_I`). The
     legend sits outside the axes, on the right, so that it covers no curve.
     """
+    checks.not_empty(results, "plot_jaccard_sweep: results", "{model name: results} entries")
     if ax is None:
         _, ax = plt.subplots(figsize=(8.5, 3.6), layout="constrained")
     colours = {}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .. import checks
 from ..maps import decode, detect_grasps
 from ..over_seeds import spread
 from .common import PRED_COLOUR, _off
@@ -19,6 +20,7 @@ def plot_history(histories: dict, axes=None):
     (epochs x batches per epoch), so runs with epochs of different lengths line up.
     Notebook 03 and ``reproduce``'s curves.png.
     """
+    checks.not_empty(histories, "plot_history: histories", "{run name: history} entries")
     fig = None
     if axes is None:
         fig, axes = plt.subplots(1, 3, figsize=(10, 3.3))
@@ -51,6 +53,8 @@ def plot_comparison(images, truths, outputs: dict, axes=None):
     best grasp is decoded with :func:`agn_lite.maps.decode` and ``detect_grasps``.
     The paper's Fig. 3 (FCN) vs Fig. 8 (AGN). Notebook 03 and ``reproduce``'s grasp_maps.png.
     """
+    checks.not_empty(images, "plot_comparison: images", "image crops")
+    checks.not_empty(outputs, "plot_comparison: outputs", "{model name: outputs} entries")
     names = list(outputs)
     if axes is None:
         size = (3 * (1 + len(names)), 3 * len(images))
@@ -227,6 +231,7 @@ def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jac
     each dot is labelled with its seed. ``n_images`` (the test images each run was
     scored on), when given, adds a scale bar of one image (100 / n points). Returns the axes.
     """
+    checks.not_empty(accuracies, "plot_seed_spread: accuracies", "{model: {seed: accuracy}} entries")
     if ax is None:
         _, ax = plt.subplots(figsize=(6.4, 3.6))
     for k, by_seed in enumerate(accuracies.values()):
