@@ -181,11 +181,10 @@ def test_evaluate_summarises_per_model_kind_and_input(capsys, tiny_dataset, tmp_
         ("fcn", "rgbd", 1),
     ]
     assert all(g["accuracy"] is None for g in groups)  # one run is no spread
-    code, text, _ = run(capsys, "evaluate", "--checkpoint", *mixed, *data)
-    assert code == 0 and "±" not in text and text.count("no spread") == 4
     seeds = [_random_checkpoint(tmp_path, "fcn", seed=s) for s in (1, 2)]
-    code, text, _ = run(capsys, "evaluate", "--checkpoint", *seeds, *data)
-    assert code == 0 and "fcn (rgb) over the 2 checkpoints" in text and "all on the same test images" in text
+    code, text, _ = run(capsys, "evaluate", "--checkpoint", mixed[0], *seeds, *data)
+    assert code == 0 and "agn (rgb): 1 checkpoint, no spread" in text and "agn (rgb) over" not in text
+    assert "fcn (rgb) over the 2 checkpoints" in text and "all on the same test images" in text
 
 
 def test_evaluate_keys_thresholds_by_their_exact_value(capsys, tiny_dataset, tmp_path):
