@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import sys
 import warnings
@@ -27,9 +28,11 @@ from .device import resolve_device
 from .doctor import doctor
 from .errors import InputError
 from .evaluate import evaluate_model
+from .grasp import Grasp
+from .images import shrink_for_network
 from .inference import GraspDetector
-from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS
-from .over_seeds import summarise_runs
+from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
+from .over_seeds import summarise_by_kind
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
 from .runs import RUN_FILES
@@ -107,20 +110,23 @@ def _fold_resumes(runs, args) -> list[bool]:
 
 
 def _evaluate(args):
-    for jaccard in args.jaccard:
-        checks.between(jaccard, "--jaccard", 0, 1)
+    args.jaccard = jaccard_thresholds(args.jaccard, "--jaccard")
     checks.between(args.angle, "--angle", 0, 90, inclusive=True)
     device = resolve_device(args.device)
     for checkpoint in args.checkpoint:  # every file checked before any work
         checks.input_file(checkpoint, "checkpoint")
-    summaries = [_evaluate_one(checkpoint, args, device) for checkpoint in args.checkpoint]
-    over = summarise_runs(summaries) if len(summaries) > 1 else None
+    _refuse_repeats(args.checkpoint, [Path(c).resolve() for c in args.checkpoint], "is the same file as")
+    loaded = [load_model(checkpoint, map_location=device) for checkpoint in args.checkpoint]
+    # a copy of a checkpoint under another name would fake a zero spread just as well
+    _refuse_repeats(args.checkpoint, [_weights_digest(model) for model, _ in loaded], "holds the same weights as")
+    summaries = [_evaluate_one(c, model, config, args) for c, (model, config) in zip(args.checkpoint, loaded)]
+    groups = summarise_by_kind(summaries) if len(summaries) > 1 else None
     if args.json:
-        print(json.dumps(summaries[0] if over is None else {"runs": summaries, "over_runs": over}))
+        print(json.dumps(summaries[0] if groups is None else {"runs": summaries, "over_runs": groups}))
         return
     for summary in summaries:
         print(
-            f"{summary['checkpoint']}: {summary['model']} ({summary['input']}) on {summary['n_images']} images: "
+            f"{summary['checkpoint']}: {summary['kind']} ({summary['input']}) on {summary['n_images']} images: "
             f"{summary['split']}; crop {args.crop}"
         )
         for j, acc in summary["accuracy"].items():
@@ -128,15 +134,46 @@ def _evaluate(args):
         print(f"  point metric (centre within 20 px): {100 * summary['point_accuracy']:.1f}%")
     if args.crop == "gt_centre":
         print("(gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
-    if over is not None:
-        print(f"over the {len(summaries)} checkpoints (mean ± sd, min-max; each on its own images):")
-        for j, s in over.items():
+    for group in groups or ():
+        what = f"{group['kind']} ({group['input']})"
+        if group["accuracy"] is None:  # one run is not a spread
+            print(f"{what}: 1 checkpoint, no spread (give several runs of the same model and input for one)")
+            continue
+        images = "all on the same test images" if group["same_images"] else "each on its own images"
+        print(f"{what} over the {group['n']} checkpoints (mean ± sd, min-max; {images}):")
+        for j, s in group["accuracy"].items():
             print(f"  Jaccard > {j}: {s['mean']:5.1f} ± {s['sd']:.1f}% ({s['min']:.1f}-{s['max']:.1f})")
 
 
-def _evaluate_one(checkpoint, args, device) -> dict:
-    """Evaluate one checkpoint as ``evaluate`` was asked to; return its summary dict."""
-    model, config = load_model(checkpoint, map_location=device)
+def _refuse_repeats(checkpoints, keys, relation: str) -> None:
+    """One line naming the first two of ``checkpoints`` whose ``keys`` are equal."""
+    first = {}
+    for checkpoint, key in zip(checkpoints, keys):
+        if key in first:
+            raise InputError(
+                f"--checkpoint '{checkpoint}' {relation} '{first[key]}': give each run once "
+                "(a repeat would count as another run and fake a zero spread)"
+            )
+        first[key] = checkpoint
+
+
+def _weights_digest(model) -> str:
+    """A hash of a model's weights: two files with equal weights are one run."""
+    digest = hashlib.sha256()
+    for name, tensor in model.state_dict().items():
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def _images_digest(samples) -> str:
+    """What a run was scored on, as a short hash of its image files: equal for runs that share their images."""
+    paths = "\n".join(sorted(str(sample.rgb.resolve()) for sample in samples))
+    return hashlib.sha256(paths.encode()).hexdigest()[:12]
+
+
+def _evaluate_one(checkpoint, model, config, args) -> dict:
+    """Evaluate one loaded checkpoint as ``evaluate`` was asked to; return its summary dict."""
     trained_on = config.get("data")  # None in checkpoints that do not record it
     if trained_on is not None:
         trained_on = str(stored_data_dir(trained_on))  # the same folder from any working folder
@@ -171,8 +208,11 @@ def _evaluate_one(checkpoint, args, device) -> dict:
     result = evaluate_model(model, dataset, jaccards=args.jaccard, angle_tol_deg=args.angle)
     return {
         "model": config["model"],
+        # the kind of run: an AGN trained with the attention loss is another method than the paper's AGN
+        "kind": config["model"] + ("+att" if config.get("attention_loss") else ""),
         "input": config["input"],
         "checkpoint": str(checkpoint),
+        "images": _images_digest(dataset.samples),
         "data": data,
         "trained_on": trained_on,
         "subset": subset,
@@ -202,7 +242,17 @@ def _predict(args):
             f"use a depth or rgbd checkpoint, or leave out --depth"
         )
     rgb, depth = load_images(args.image if detector.input != "depth" else None, args.depth)
-    grasps = detector(rgb, depth, n=args.n)
+    # the upload page's step too: a photo larger than the networks' scale is shrunk to it first
+    # (an 8000 x 6000 photo took 32 s and 3.5 GB, and its grasp missed the object)
+    small_rgb, small_depth = (None if x is None else shrink_for_network(x) for x in (rgb, depth))
+    full, small = (rgb, small_rgb) if rgb is not None else (depth, small_depth)
+    factor = full.shape[1] / small.shape[1]  # 1 for an image already at the networks' scale
+    if factor > 1 and not args.json:
+        print(
+            f"'{args.image if rgb is not None else args.depth}' is {full.shape[1]} x {full.shape[0]} px: shrunk to "
+            f"{small.shape[1]} x {small.shape[0]} px (the networks' scale) first; grasps are in the original's pixels"
+        )
+    grasps = [_scaled(g, factor) for g in detector(small_rgb, small_depth, n=args.n)]
     if args.out:
         canvas = rgb if rgb is not None else depth_to_rgb(depth)
         encoded, image = cv2.imencode(
@@ -223,7 +273,16 @@ def _predict(args):
         for g in grasps
     ]
     if args.json:
-        print(json.dumps({"image": args.image, "grasps": rows}))
+        print(
+            json.dumps(
+                {
+                    "image": args.image,
+                    "size": [full.shape[1], full.shape[0]],
+                    "network_scale": round(1 / factor, 4),
+                    "grasps": rows,
+                }
+            )
+        )
     else:
         for i, r in enumerate(rows, 1):
             print(
@@ -234,6 +293,13 @@ def _predict(args):
             print("no grasp above the quality threshold")
         if args.out:
             print(f"overlay written to {args.out}")
+
+
+def _scaled(grasp: Grasp, factor: float) -> Grasp:
+    """A grasp found on the shrunk image, in the original image's pixels."""
+    return Grasp(
+        grasp.x * factor, grasp.y * factor, grasp.angle, grasp.width * factor, grasp.length * factor, grasp.quality
+    )
 
 
 def _bench(args):
