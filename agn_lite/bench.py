@@ -93,14 +93,19 @@ def machine_warning(load: float | None, cores: int, threads: int) -> str | None:
 def count_macs(model: torch.nn.Module, size: int = 224) -> int:
     """Multiply-accumulates of one forward pass on a 3 x ``size`` x ``size`` input: convolutions only.
 
-    Each convolution costs (output values) x (input channels per group) x (kernel area);
+    A convolution costs (output values) x (input channels per group) x (kernel area), a
+    transposed one (input values) x (output channels per group) x (kernel area);
     normalisation, activations, gates' products and upsampling are left out (a few % here).
     """
     total = 0
 
-    def hook(conv, _inputs, output):
+    def hook(conv, inputs, output):
         nonlocal total
-        total += output.numel() * conv.in_channels // conv.groups * conv.kernel_size[0] * conv.kernel_size[1]
+        kernel = conv.kernel_size[0] * conv.kernel_size[1]
+        if isinstance(conv, torch.nn.ConvTranspose2d):  # each input value is spread over a kernel of outputs
+            total += inputs[0].numel() * conv.out_channels // conv.groups * kernel
+        else:
+            total += output.numel() * conv.in_channels // conv.groups * kernel
 
     convs = (torch.nn.Conv2d, torch.nn.ConvTranspose2d)
     handles = [m.register_forward_hook(hook) for m in model.modules() if isinstance(m, convs)]

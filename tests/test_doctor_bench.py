@@ -106,3 +106,21 @@ def test_doctor_runs_without_cv2_and_torch_and_says_they_are_missing(tmp_path):
     assert "PROBLEM: cannot import torch" in doctor.stdout and "cannot import numpy" not in doctor.stdout
     other = run("bench")  # any other command: one line that points at doctor
     assert other.returncode == 2 and other.stderr.count("\n") == 1 and "agn_lite doctor" in other.stderr
+
+
+def test_count_macs_agrees_with_the_formula_by_hand():
+    import torch
+
+    from agn_lite.bench import count_macs
+
+    class Tiny(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.conv = torch.nn.Conv2d(3, 8, 3, padding=1)  # 224 * 224 * 8 outputs, 3 * 9 MACs each
+            self.depthwise = torch.nn.Conv2d(8, 8, 3, stride=2, padding=1, groups=8)  # 112 * 112 * 8, 9 each
+            self.up = torch.nn.ConvTranspose2d(8, 4, 2, stride=2)  # 112 * 112 * 8 inputs, 4 * 4 each
+
+        def forward(self, x):
+            return self.up(self.depthwise(self.conv(x)))
+
+    assert count_macs(Tiny()) == 224 * 224 * 8 * 27 + 112 * 112 * 8 * 9 + 112 * 112 * 8 * 16
