@@ -367,6 +367,7 @@ TRAIN_FLAGS = {
     "attention_loss": "weight of the kit's attention supervision (an extension; 0 = the paper's AGN)",
     "positive_weight": "weight of the pixels inside a grasp in the loss (1 = plain MSE)",
     "schedule": "learning-rate schedule",
+    "select": "what best.pt holds: the last epoch, or the best validation accuracy",
 }
 
 

@@ -12,8 +12,12 @@ train/test split. Choices the paper leaves open are made explicit here:
   quality below the detection threshold everywhere for the whole CPU budget.
 * **Where the model is selected.** The test split (``test_fraction``, or one of
   ``folds``) is set aside first and never looked at. From the rest, ``val_fraction``
-  becomes a validation split; ``best.pt`` is the epoch with the best validation
-  accuracy. (The reference codebases select on the split they report: a leak.)
+  becomes a validation split, scored after every epoch. ``best.pt`` holds the last
+  epoch's weights (``select="last"``, the default: the end of the cosine schedule), or
+  the epoch with the best validation accuracy (``select="validation"``). On a small
+  validation split that best epoch is mostly noise, and picking the maximum of noise
+  favours a lucky early epoch (the model card has the measurements). (The reference
+  codebases select on the split they report: a leak.)
 * **Two seeds.** ``split_seed`` decides which images are test and validation;
   ``seed`` the initial weights, the augmentation and the batch order. Runs that differ
   only in ``seed`` are scored on the same images, so their spread is the spread of
@@ -64,6 +68,7 @@ from .runs import RUN_FILES, changed_settings, read_last_checkpoint, repair_hist
 from .splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
 
 SCHEDULES = ("cosine", "constant")
+SELECTIONS = ("last", "validation")  # what best.pt holds: the last epoch, or the best on the validation split
 # The settings that take one of a few names: TrainConfig.validate and the command line both read them here.
 CHOICES = {
     "model": MODEL_NAMES,
@@ -71,6 +76,7 @@ CHOICES = {
     "split": SPLIT_KINDS,
     "crop": CROPS,
     "schedule": SCHEDULES,
+    "select": SELECTIONS,
 }
 
 
@@ -96,6 +102,7 @@ class TrainConfig:
     crop: str = "gt_centre"
     positive_weight: float = 10.0  # see loss.grasp_loss; 1 = plain MSE
     schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, or "constant"
+    select: str = "last"  # best.pt: the last epoch, or "validation" (the best validation accuracy)
     attention_loss: float = 0.0  # the kit's extension: weight of loss.attention_loss (0 = the paper's AGN)
     init: str | None = None  # start from this checkpoint's weights (fine-tuning), not from random ones
     max_images: int | None = None  # use only the first N samples (quick runs)
@@ -370,7 +377,11 @@ def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, 
             "val_iou": result["mean_iou"],
         }
         history["epochs"].append(record)
-        best = history["best_epoch"] is None or _better(record, history["epochs"][history["best_epoch"] - 1])
+        best = (
+            config.select == "last"
+            or history["best_epoch"] is None
+            or _better(record, history["epochs"][history["best_epoch"] - 1])
+        )
         files = {}  # written together (a full disk changes none of them), renamed in this order
         if best:
             history["best_epoch"] = epoch + 1
@@ -423,7 +434,7 @@ def _resume(path: Path, config: dict, model, optimiser, device):
     if not path.is_file():
         raise InputError(f"--resume: no '{path}' to resume from (start without --resume)")
     payload = read_last_checkpoint(path, map_location=device)
-    old = payload["config"]
+    old = {"select": "validation"} | payload["config"]  # runs from before select existed chose on validation
     # A constant learning rate lets a finished run be extended; a cosine schedule depends on the total.
     keys = _RESUME_KEYS + (("epochs",) if config.get("schedule") == "cosine" else ())
     changed = changed_settings(old, config, keys)

@@ -333,7 +333,8 @@ def test_a_full_disk_never_splits_best_pt_from_history_json(bench, tmp_path, mon
     monkeypatch.setattr(train_module, "json_writer", disk_full_at_epoch_2)
     monkeypatch.setattr(train_module, "_better", lambda a, b: True)  # epoch 2 is a new best.pt
     with pytest.raises(InputError, match="No space left"):
-        train(TrainConfig(data=str(bench / "data"), **API_TINY | {"epochs": 3}), tmp_path / "run", progress=False)
+        config = TrainConfig(data=str(bench / "data"), **API_TINY | {"epochs": 3, "select": "validation"})
+        train(config, tmp_path / "run", progress=False)
     run = tmp_path / "run"
     history = json.loads((run / "history.json").read_text())
     assert history["best_epoch"] == read_checkpoint(run / "best.pt")["epoch"] == 1
