@@ -232,7 +232,7 @@ def _predict(args):
         checks.output_file(
             args.out, "--out", inputs=(args.image, args.depth), overwrite=args.overwrite, suffixes=IMAGE_SUFFIXES
         )
-    checkpoint = args.checkpoint or pretrained_path("agn", "rgb")
+    checkpoint = args.checkpoint or pretrained_path("agn_real", "rgb")  # the AGN that has seen real photos
     detector = GraspDetector.from_checkpoint(checkpoint)
     if detector.input != "rgb" and not args.depth:
         raise InputError(f"'{checkpoint}' takes {detector.input} input: pass the depth image with --depth")
@@ -367,7 +367,7 @@ TRAIN_FLAGS = {
     "attention_loss": "weight of the kit's attention supervision (an extension; 0 = the paper's AGN)",
     "positive_weight": "weight of the pixels inside a grasp in the loss (1 = plain MSE)",
     "schedule": "learning-rate schedule",
-    "select": "what best.pt holds: the last epoch, or the best validation accuracy",
+    "select": "what best.pt holds: the epoch of the best validation accuracy, or the last one",
 }
 
 
@@ -432,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("predict", help="best grasp(s) on any image")
     p.add_argument("image", type=_text)
     p.add_argument("--depth", type=_text, help="depth TIFF, for depth or RGB-D checkpoints")
-    p.add_argument("--checkpoint", type=_text, help="default: the shipped AGN (RGB) weights")
+    p.add_argument("--checkpoint", type=_text, help="default: agn_real_rgb.pt (fine-tuned on real photos)")
     p.add_argument("--n", type=int, default=1, help="how many grasps")
     p.add_argument("--out", type=_text, help="write the image with the grasps drawn (.png, .jpg, ...)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file (never an input)")

@@ -4,8 +4,8 @@ The page is the notebook ``agn_lite/pages/instructor.ipynb``, served by Voilà o
 machine (no internet needed). It shows, on the shipped weights,
 
 * **a photo upload**: a photo of an object on a table -> the best grasps and α of both
-  gates, for the paper-faithful AGN (``agn_rgb.pt``) and the α-supervised AGN
-  (``agn_att_rgb.pt``) side by side;
+  gates, for the AGN fine-tuned on real photos (``agn_real_rgb.pt``), the paper-faithful
+  AGN (``agn_rgb.pt``) and the α-supervised AGN (``agn_att_rgb.pt``) side by side;
 * the **attention explorer** of notebook 04 and the **metric explorer** of notebook 05,
   on the held-out test images of the shipped runs.
 
@@ -49,8 +49,10 @@ from .upload import ACCEPT, MAX_BYTES, MAX_PIXELS, MIN_SIDE, NETWORK_SIDE, decod
 #: How many grasps are drawn on an uploaded photo (the best ones, best first).
 N_GRASPS = 3
 
-#: The two shipped AGNs the page compares: page name -> checkpoint name (``weights/<name>_rgb.pt``).
-CHECKPOINTS = {"AGN (paper)": "agn", "AGN (α-supervised)": "agn_att"}
+#: The shipped AGNs the page compares: page name -> checkpoint name (``weights/<name>_rgb.pt``).
+CHECKPOINTS = {"AGN (paper)": "agn", "AGN (α-supervised)": "agn_att"}  # trained on the synthetic set
+#: For uploaded photos: the AGN fine-tuned on real Cornell photos first, beside the two synthetic ones.
+PHOTO_CHECKPOINTS = {"AGN (fine-tuned on real photos)": "agn_real"} | CHECKPOINTS
 
 PAGE = Path(__file__).parent / "pages" / "instructor.ipynb"
 OFFLINE_TEMPLATE = Path(__file__).parent / "pages" / "offline"  # Voilà's page template, minus its CDN links
@@ -67,11 +69,11 @@ ERROR_COLOUR = "#d62728"
 # --- the networks on a photo -------------------------------------------------------------
 
 
-def load_models() -> dict:
-    """The two shipped AGNs of :data:`CHECKPOINTS`, by page name, in eval mode."""
+def load_models(checkpoints: dict = CHECKPOINTS) -> dict:
+    """The shipped AGNs of ``checkpoints`` (:data:`CHECKPOINTS` or :data:`PHOTO_CHECKPOINTS`), by page name."""
     return {
         name: load_model(pretrained_path(stem, "rgb"), model="agn", input="rgb")[0]
-        for name, stem in CHECKPOINTS.items()
+        for name, stem in checkpoints.items()
     }
 
 

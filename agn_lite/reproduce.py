@@ -66,6 +66,7 @@ MODELS = {
 # Full: the training defaults for FCN and AGN. Quick: a ~2-minute smoke test, not a result.
 BUDGETS = {
     "full": dict(
+        select="last",  # best.pt = the end of the schedule (see train.py: measured better here)
         seeds=(0, 1, 2),
         ggcnn_seeds=(0,),
         ggcnn_batches_per_epoch=10,
@@ -73,6 +74,7 @@ BUDGETS = {
         train_steps=60,
     ),
     "quick": dict(
+        select="last",
         seeds=(0, 1),
         ggcnn_seeds=(0,),
         ggcnn_batches_per_epoch=2,

@@ -12,11 +12,12 @@ train/test split. Choices the paper leaves open are made explicit here:
   quality below the detection threshold everywhere for the whole CPU budget.
 * **Where the model is selected.** The test split (``test_fraction``, or one of
   ``folds``) is set aside first and never looked at. From the rest, ``val_fraction``
-  becomes a validation split, scored after every epoch. ``best.pt`` holds the last
-  epoch's weights (``select="last"``, the default: the end of the cosine schedule), or
-  the epoch with the best validation accuracy (``select="validation"``). On a small
-  validation split that best epoch is mostly noise, and picking the maximum of noise
-  favours a lucky early epoch (the model card has the measurements). (The reference
+  becomes a validation split, scored after every epoch. ``best.pt`` holds the epoch with
+  the best validation accuracy (``select="validation"``, the default), or the last
+  epoch's (``select="last"``: the end of the cosine schedule). Measured (model card):
+  fine-tuning on a few dozen real images overfits, and the validation choice scored
+  better on held-out objects; from scratch on the 450-image synthetic set the last
+  epoch did, so ``reproduce`` and the shipped synthetic weights use it. (The reference
   codebases select on the split they report: a leak.)
 * **Two seeds.** ``split_seed`` decides which images are test and validation;
   ``seed`` the initial weights, the augmentation and the batch order. Runs that differ
@@ -102,7 +103,7 @@ class TrainConfig:
     crop: str = "gt_centre"
     positive_weight: float = 10.0  # see loss.grasp_loss; 1 = plain MSE
     schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, or "constant"
-    select: str = "last"  # best.pt: the last epoch, or "validation" (the best validation accuracy)
+    select: str = "validation"  # best.pt: the best validation accuracy, or "last" (the last epoch)
     attention_loss: float = 0.0  # the kit's extension: weight of loss.attention_loss (0 = the paper's AGN)
     init: str | None = None  # start from this checkpoint's weights (fine-tuning), not from random ones
     max_images: int | None = None  # use only the first N samples (quick runs)

@@ -102,13 +102,13 @@ def test_epochs_are_seeded_and_ranks_disjoint():
     assert [i for pair in zip(r0, r1) for i in pair] == whole
 
 
-def test_best_pt_is_the_last_epoch_by_default(tiny_dataset, tmp_path):
-    history = train(tiny_config(tiny_dataset, epochs=3), tmp_path / "run", progress=False)
+def test_best_pt_is_the_last_epoch_with_select_last(tiny_dataset, tmp_path):
+    history = train(tiny_config(tiny_dataset, epochs=3, select="last"), tmp_path / "run", progress=False)
     assert history["best_epoch"] == 3 and read_checkpoint(tmp_path / "run" / "best.pt")["epoch"] == 3
 
 
 def test_best_pt_is_the_best_validation_epoch(tiny_dataset, tmp_path):
-    history = train(tiny_config(tiny_dataset, epochs=4, select="validation"), tmp_path / "run", progress=False)
+    history = train(tiny_config(tiny_dataset, epochs=4), tmp_path / "run", progress=False)
     records = history["epochs"]
     # Best: highest validation accuracy, ties to the lower validation loss, the earlier epoch on a full tie.
     expected = max(records, key=lambda r: (r["val_accuracy"], -r["val_loss"], -r["epoch"]))["epoch"]
