@@ -39,9 +39,10 @@ def _level(values: list[float], claimed: float) -> str:
 
 def _cell(values: list[float], digits: int = 1) -> str:
     s = spread(values)
-    return (
-        f"{s['mean']:.{digits}f} ± {s['sd']:.{digits}f} ({s['min']:.{digits}f}–{s['max']:.{digits}f}), {s['n']} seeds"
-    )
+    mean, low, high = (f"{s[k]:.{digits}f}" for k in ("mean", "min", "max"))
+    if s["sd"] is None:
+        return f"{mean} (1 seed)"
+    return f"{mean} ± {s['sd']:.{digits}f} ({low}–{high}), {s['n']} seeds"
 
 
 def paper_claims(results: dict, crop: str = "gt_centre") -> list[dict]:
