@@ -226,9 +226,19 @@ def shipped_results() -> dict:
     ``weights/reproduce_results.json``: per run (``runs["agn_seed1"]`` ...) its model,
     seed and accuracy per crop and Jaccard threshold; ``summary[model][crop][J]`` the
     spread over seeds (:func:`agn_lite.over_seeds.spread`); ``agn_vs_fcn`` the verdicts of
-    :func:`agn_lite.over_seeds.compare_runs`. The shipped checkpoints are its seed-0 runs.
+    :func:`agn_lite.over_seeds.compare_runs`. Its runs train the paper's budget (1,500 steps);
+    the shipped synthetic checkpoints trained longer (see :func:`budget_study`).
     """
     return json.loads((WEIGHTS_DIR / "reproduce_results.json").read_text())
+
+
+def budget_study() -> dict:
+    """What more training buys (notebook 03, the model card): ``weights/budget_study.json``.
+
+    ``runs``: one row per training run on the synthetic set -- model, seed, steps (batches of 8),
+    test accuracy at J > 0.25 (gt_centre, %) and wall time (s) -- plus how it was measured.
+    """
+    return json.loads((WEIGHTS_DIR / "budget_study.json").read_text())
 
 
 def load_history(checkpoint) -> dict:

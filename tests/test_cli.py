@@ -133,7 +133,7 @@ def test_k_fold_training_then_one_evaluate_over_the_folds(capsys, tiny_dataset, 
         "--epochs",
         "1",
         "--batches-per-epoch",
-        "1",
+        "3",  # Adam's first step moves each weight by about lr * sign(gradient): folds could tie after one
         "--batch-size",
         "2",
         "--folds",

@@ -44,10 +44,15 @@ def test_benchmark_flags_rows_that_do_not_add_up_and_a_busy_machine():
         "torch": "x",
         "runs": 3,
         "warning": machine_warning(2.6, 2, 1),
-        "models": {"agn": row | {"params": 1, "end_to_end_ms": 290.0, "warning": "rerun it"}},
+        "matmul_macs_per_s": 5e9,
+        "models": {
+            "agn": row
+            | {"params": 1, "macs": 10e6, "forward_vs_arithmetic": 1.5, "end_to_end_ms": 290.0, "warning": "rerun it"}
+        },
     }
     text = format_benchmark(result)
     assert "(!)" in text and "agn: rerun it" in text and "warning: the machine was busy" in text
+    assert " 10.0 " in text and "1.5x" in text and "5.0 GMAC/s" in text  # MACs, the ratio, the machine's rate
 
 
 def test_training_speed_runs_the_training_loop_with_data():
@@ -55,6 +60,7 @@ def test_training_speed_runs_the_training_loop_with_data():
     assert result["steps"] == 2 and result["batch_size"] == 8 and result["model"] == "agn"
     assert result["steps_per_s"] > 0 and 0 < result["data_ms"] < result["ms_per_step"]
     assert "steps/s" in format_training_speed(result) and "data included" in format_training_speed(result)
+    assert result["step_vs_arithmetic"] > 0 and "its arithmetic time" in format_training_speed(result)
 
 
 def test_thread_policy(monkeypatch):

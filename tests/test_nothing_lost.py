@@ -233,8 +233,10 @@ def test_stored_data_paths(tmp_path, monkeypatch):
     assert config_module.stored_data_dir("data/synthetic") == embedded
     assert config_module.stored_data_path("x") == str(tmp_path / "x")
     assert config_module.stored_data_dir("runs/old") == config_module.KIT_ROOT / "runs/old"  # older kits
-    stored = {read_checkpoint(p)["config"]["data"] for p in (REPO / "agn_lite" / "weights").glob("*.pt")}
-    assert stored == {"data/synthetic"}
+    synthetic = [p for p in (REPO / "agn_lite" / "weights").glob("*.pt") if p.stem != "agn_real_rgb"]
+    assert {read_checkpoint(p)["config"]["data"] for p in synthetic} == {"data/synthetic"}
+    real = read_checkpoint(REPO / "agn_lite" / "weights" / "agn_real_rgb.pt")["config"]["data"]
+    assert real == "../shared/data/cornell-sample"  # beside the kit, as laid out for the course (not shipped)
 
 
 def test_the_shipped_weights_score_their_50_test_images_from_any_folder(tmp_path, monkeypatch, capsys):

@@ -24,6 +24,7 @@ figure                          notebook  what
 :func:`plot_comparison`         03        quality map and best grasp per model (Fig. 3 vs 8)
 :func:`draw_architecture`       03        the AGN / FCN as boxes and arrows, shapes measured
 :func:`plot_seed_spread`        03        accuracy per seed and mean ± sd per model
+:func:`plot_budget`             03        test accuracy against training steps, per run
 :func:`overlay_attention`       04        alpha over the image
 :func:`draw_attention_grid`     04        alpha2 and alpha1 of one or more AGNs, per image
 :func:`plot_alpha_histograms`   04        alpha inside the labels vs elsewhere
@@ -59,7 +60,7 @@ from .grasp_maps import (
 )
 from .grasps import draw_grasp, draw_grasp_pair, draw_grasps, draw_labels, plot_rectangles
 from .metric import draw_metric_view, plot_jaccard_sweep
-from .training import draw_architecture, plot_comparison, plot_history, plot_seed_spread
+from .training import draw_architecture, plot_budget, plot_comparison, plot_history, plot_seed_spread
 
 __all__ = [
     "FAIL_COLOUR",
@@ -85,6 +86,7 @@ __all__ = [
     "draw_architecture",
     "plot_comparison",
     "plot_history",
+    "plot_budget",
     "plot_seed_spread",
     "ABLATION_PANELS",
     "draw_alpha_scales",

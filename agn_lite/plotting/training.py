@@ -271,3 +271,25 @@ def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jac
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
     return ax
+
+
+def plot_budget(study: dict, ax=None):
+    """Test accuracy against training steps, one dot per run and the mean per model (notebook 03).
+
+    ``study`` is :func:`agn_lite.checkpoint.budget_study`'s dict. A budget with one run shows
+    its dot alone: one run is not a result.
+    """
+    checks.not_empty(study.get("runs") if isinstance(study, dict) else study, "study['runs']", "training runs")
+    ax = ax or plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)[1]
+    for model, colour in zip(sorted({r["model"] for r in study["runs"]}), ("tab:blue", "tab:orange", "tab:green")):
+        rows = [r for r in study["runs"] if r["model"] == model]
+        steps = sorted({r["steps"] for r in rows})
+        ax.plot([r["steps"] for r in rows], [r["accuracy"] for r in rows], "o", color=colour, alpha=0.6)
+        means = [(s, spread(r["accuracy"] for r in rows if r["steps"] == s)) for s in steps]
+        ax.plot([s for s, _ in means], [m["mean"] for _, m in means], "-", color=colour, label=f"{model} (mean)")
+    ax.set_xscale("log")
+    ax.set_xlabel("training steps (batches of 8)")
+    ax.set_ylabel("test accuracy at J > 0.25 (%)")
+    ax.set_title("What more training buys (synthetic test split)")
+    ax.legend()
+    return ax.figure
