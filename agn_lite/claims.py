@@ -53,9 +53,9 @@ def paper_claims(results: dict, crop: str = "gt_centre") -> list[dict]:
         acc = [100 * r["accuracy"][crop]["accuracy"][f"{j:.2f}"] for r in agn]
         rows.append(
             {
-                "claim": f"AGN accuracy at J > {j:.2f}",
-                "paper": f"{claimed}%",
-                "kit": _cell(acc) + " %",
+                "claim": f"AGN accuracy (%) at J > {j:.2f}",
+                "paper": f"{claimed}",
+                "kit": _cell(acc),
                 "verdict": _level(acc, claimed),
             }
         )
@@ -85,7 +85,7 @@ def paper_claims(results: dict, crop: str = "gt_centre") -> list[dict]:
         {
             "claim": "not easy to overfit",
             "paper": "stated",
-            "kit": f"AGN validation loss, last epoch vs its lowest: +{_cell(rise)} %",
+            "kit": f"AGN validation loss, last epoch vs its lowest, % higher: {_cell(rise)}",
             "verdict": "supported" if max(rise) < 5 else "not supported",
         }
     )

@@ -31,7 +31,7 @@ def test_every_seed_must_beat_every_seed():
     assert v["attention beats the gate-less FCN (J > 0.25)"] == "supported (every seed)"
     assert v["the training loss decreases faster than without attention"] == "supported (every seed)"
     assert v["higher IoU than without attention"] == "supported (every seed)"
-    assert v["AGN accuracy at J > 0.25"] == "reached"  # mean 98.3 >= 97.8
+    assert v["AGN accuracy (%) at J > 0.25"] == "reached"  # mean 98.3 >= 97.8
     assert v["22 ms per frame (45.5 fps) on a GPU"].startswith("not comparable")
     overlapping = [run("fcn", s, a, 0.5, 0.2) for s, a in enumerate((0.97, 0.99, 0.90))]
     v = verdicts(paper_claims(results(agn, overlapping, device="cuda: H100")))
@@ -43,7 +43,7 @@ def test_levels_and_overfitting():
     agn = [run("agn", s, a, 0.5, 0.2, (0.2, 0.1, 0.15)) for s, a in enumerate((0.90, 0.96))]
     fcn = [run("fcn", s, 0.9, 0.5, 0.2) for s in range(2)]
     v = verdicts(paper_claims(results(agn, fcn)))
-    assert v["AGN accuracy at J > 0.25"] == "not reached"  # best seed 96 < 97.8
+    assert v["AGN accuracy (%) at J > 0.25"] == "not reached"  # best seed 96 < 97.8
     assert v["not easy to overfit"] == "not supported"  # validation loss up 50% from its lowest
     one = verdicts(paper_claims(results(agn[:1], fcn[:1])))
     assert one["attention beats the gate-less FCN (J > 0.25)"] == "too few runs for a verdict"
