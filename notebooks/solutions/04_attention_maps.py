@@ -20,31 +20,29 @@ def alpha_inside_outside(alpha, rectangles):
     return float(alpha[mask].mean()), float(alpha[~mask].mean())
 
 
-# What the check then prints for the shipped weights on the synthetic set's first 12 test
-# images (normal mode): the AGN trained as the paper says has ratios below 1 (gate 1: 0.16
-# inside vs 0.34 elsewhere, 0.46; gate 2: 0.23 vs 0.49, 0.48), the AGN with the attention
-# loss far above 1 (gate 1: 0.67 vs 0.08, 8.61; gate 2: 0.75 vs 0.10, 7.67). The right
+# What the check then prints for the shipped weights: the AGN trained as the paper says has
+# ratios below 1, the AGN with the attention loss far above 1 (on all 50 test images, the model
+# card's numbers: gate 1 0.09 inside vs 0.25 elsewhere and 0.91 vs 0.08; gate 2 0.23 vs 0.45
+# and 0.92 vs 0.09). The right
 # function does not make the gates favour the grasps: it measures that the paper's AGN does not.
 
-# Exercise 2 (predict, then check): gate 2. Measured on the shipped AGN: switched off, gate 2
-# changes the quality map by up to 0.75, 1.82 and 2.90 on test images 0, 1 and 2, gate 1 by
-# 0.78, 1.68 and 1.54 (about the same on image 0, more for gate 2 on the other two); on the 50
-# test images gate 2 off leaves 22% of the grasps correct, gate 1 off 46% (trained: 82%); with
-# alpha := its mean the same order, 42% vs 64%. Why gate 2 weighs more: it sits deeper. In
-# AGN.forward its gated features go through dec3, and dec3's output, upsampled, is g2, the
+# Exercise 2 (predict, then check): gate 2. Measured on the shipped AGN over the 50 test
+# images: gate 2 off leaves 32% of the grasps correct, gate 1 off 52% (trained: 96%); with
+# alpha := its mean the same order, 82% vs 86%. (One image's map can disagree: check three.)
+# Why gate 2 weighs more: it sits deeper. In AGN.forward its gated features go through dec3, and dec3's output, upsampled, is g2, the
 # gating signal of gate 1: switching gate 2 off changes alpha1 as well (the explorer shows it),
 # so it changes both skips, while gate 1 changes only the last one.
 
 # Exercise 3 (think): the weights are the AGN's, trained with its gates on. A trained alpha
-# averages well below 1 (shipped AGN, image 0: alpha1 0.37, alpha2 0.51), so alpha := 1
-# multiplies the skip features by about 2 to 3: inputs of a scale the decoder never saw. The
-# FCN's decoder was trained on ungated skips. Hence 8% for the AGN with both gates off against
-# 74% for the FCN; alpha := its mean, which keeps the scale, still gives only 36%, so the
-# AGN's decoder also relies on alpha's pattern. One AGN above one FCN proves nothing: seeds of
-# the same recipe give an AGN of 64, 68 or 82% (section 5's seeds table). The experiment:
-# train several seeds of each (reproduce trains 3), and compare the means against the spread.
-# Measured: AGN 71.3 +- 9.5, AGN + attention loss 72.7 +- 3.1, FCN 73.3 +- 1.2% at J > 0.25:
-# no evidence that the gates help.
+# averages well below 1 (shipped AGN, image 0: alpha1 0.22, alpha2 0.43), so alpha := 1
+# multiplies the skip features by about 2 to 5: inputs of a scale the decoder never saw. The
+# FCN's decoder was trained on ungated skips. Hence 42% for the AGN with both gates off against
+# 96% for the FCN; alpha := its mean, which keeps the scale, gives 76%, so the AGN's decoder
+# also relies on alpha's pattern. One AGN above one FCN proves nothing: seeds of the same recipe
+# give an AGN of 88 or 90% (section 5's seeds table; 64 to 82% on the kit's previous labels).
+# The experiment: train several seeds of each (reproduce trains 3), and compare the means
+# against the spread. Measured: AGN 88.7 +- 1.2, AGN + attention loss 88.7 +- 2.3, FCN
+# 88.7 +- 2.3% at J > 0.25: no evidence that the gates help.
 
 if __name__ == "__main__" and "--real" not in sys.argv:
     exercises.check_alpha_inside_outside(alpha_inside_outside)
