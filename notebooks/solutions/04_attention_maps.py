@@ -29,9 +29,9 @@ def alpha_inside_outside(alpha, rectangles):
 # Exercise 2 (predict, then check): gate 2. Measured on the shipped AGN over the 50 test
 # images: gate 2 off leaves 32% of the grasps correct, gate 1 off 52% (trained: 96%); with
 # alpha := its mean the same order, 82% vs 86%. (One image's map can disagree: check three.)
-# Why gate 2 weighs more: it sits deeper. In AGN.forward its gated features go through dec3, and dec3's output, upsampled, is g2, the
-# gating signal of gate 1: switching gate 2 off changes alpha1 as well (the explorer shows it),
-# so it changes both skips, while gate 1 changes only the last one.
+# Why gate 2 weighs more: it sits deeper. In AGN.forward its gated features go through dec3,
+# and dec3's output, upsampled, is g2, the gating signal of gate 1: switching gate 2 off changes
+# alpha1 as well (the explorer shows it), so it changes both skips, while gate 1 changes only the last one.
 
 # Exercise 3 (think): the weights are the AGN's, trained with its gates on. A trained alpha
 # averages well below 1 (shipped AGN, image 0: alpha1 0.22, alpha2 0.43), so alpha := 1
