@@ -104,7 +104,7 @@ class PhotoResult:
     image: np.ndarray  # the RGB image the networks saw (shrunk to NETWORK_SIDE)
     grasps: dict  # {model name: its best grasps, best first}
     alphas: dict  # {model name: {1: α1, 2: α2}}
-    seconds: float  # decoding, shrinking and both networks
+    seconds: float  # decoding, shrinking and every network
 
 
 def analyse_photo(name: str, content: bytes, detectors: dict, n: int = N_GRASPS) -> PhotoResult:
@@ -225,8 +225,8 @@ class UploadView:
         shrunk = f", shrunk to {w} x {h} px for the networks" if (w, h) != (width, height) else ""
         self.message.value = (  # last: the line describes what is shown
             f"'{html.escape(name, quote=False)}': {width} x {height} px{shrunk}; decoded and answered by "
-            f"both AGNs in {result.seconds:.2f} s. In yellow: each AGN's best grasps (up to {N_GRASPS}; "
-            f"the thick bars are the gripper's jaws)."
+            f"{len(self.detectors)} AGNs in {result.seconds:.2f} s. In yellow: each AGN's best grasps "
+            f"(up to {N_GRASPS}; the thick bars are the gripper's jaws)."
         )
 
     def _refuse(self, text: str) -> None:

@@ -236,3 +236,11 @@ def test_ports(monkeypatch):
         assert demo.choose_port() not in (port, 0)
     with pytest.raises(InputError, match="--port: expected a whole number from 1 to 65535"):
         demo.choose_port(70000)
+
+
+def test_uploads_are_answered_by_the_real_photo_agn_too(scene):
+    photo_models = demo.load_models(demo.PHOTO_CHECKPOINTS)
+    assert list(photo_models)[0] == "AGN (fine-tuned on real photos)" and set(demo.CHECKPOINTS) < set(photo_models)
+    view = demo.upload_view(photo_models)
+    view.show("table.png", encode(scene))
+    assert "answered by 3 AGNs" in view.message.value

@@ -194,13 +194,13 @@ def test_page_needs_no_internet(instructor):
 
 def test_uploaded_photo_gets_grasps_and_alphas(instructor):
     shown = upload(instructor, "table.png", _png(render_scene(5).rgb))
-    assert shown.inner_text().startswith("'table.png': 640 x 480 px; decoded and answered by both AGNs in")
-    expect(instructor.locator("img.agn-demo-grasps")).to_have_count(2)  # one per AGN
-    expect(instructor.locator("img.agn-demo-alpha")).to_have_count(4)  # α2 and α1 of each
+    assert shown.inner_text().startswith("'table.png': 640 x 480 px; decoded and answered by 3 AGNs in")
+    expect(instructor.locator("img.agn-demo-grasps")).to_have_count(3)  # one per AGN: real-photo, paper, α-supervised
+    expect(instructor.locator("img.agn-demo-alpha")).to_have_count(6)  # α2 and α1 of each
     widths = instructor.eval_on_selector_all(
         "img.agn-demo-grasps, img.agn-demo-alpha", "images => images.map(i => i.complete && i.naturalWidth)"
     )
-    assert widths == [640] * 6  # decoded by the browser, at the photo's size
+    assert widths == [640] * 9  # decoded by the browser, at the photo's size
     assert "Traceback" not in instructor.locator("body").inner_text()
 
 
