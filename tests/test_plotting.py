@@ -467,3 +467,19 @@ def test_plot_seed_spread_a_dot_per_seed_a_bar_per_model():
     ticks = ax.get_yticks()
     assert np.allclose(np.diff(ticks), 2.0)  # a grid line per test image
     assert "grid: one image (2 points)" in ax.get_title()
+
+
+def test_budget_plot_has_a_dot_per_run_and_a_mean_per_model():
+    from agn_lite.checkpoint import budget_study
+    from agn_lite.plotting import plot_budget
+
+    study = budget_study()
+    fig = plot_budget(study)
+    ax = fig.axes[0]
+    dots = [line for line in ax.lines if line.get_marker() == "o"]
+    assert sum(len(line.get_xdata()) for line in dots) == len(study["runs"])
+    means = {line.get_label(): list(line.get_ydata()) for line in ax.lines if line.get_linestyle() == "-"}
+    for model in {r["model"] for r in study["runs"]}:
+        at_each = [r["accuracy"] for r in study["runs"] if r["model"] == model and r["steps"] == 1500]
+        assert means[f"{model} (mean)"][0] == pytest.approx(sum(at_each) / len(at_each))
+    plt.close(fig)
