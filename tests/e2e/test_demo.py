@@ -214,7 +214,7 @@ def test_uploaded_photo_gets_grasps_and_alphas(instructor):
 )
 def test_bad_upload_gets_one_red_line(instructor, name, content, expected):
     upload(instructor, "first.png", _png(render_scene(6).rgb))  # a good result first: the bad one must replace it
-    expect(instructor.locator("img.agn-demo-grasps")).to_have_count(2)
+    expect(instructor.locator("img.agn-demo-grasps")).to_have_count(3)
     line = upload(instructor, name, content).locator("span")
     assert line.inner_text().startswith(expected) and "expected" in line.inner_text()
     assert "\n" not in line.inner_text()  # one line
