@@ -10,12 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .over_seeds import spread
+from .over_seeds import runs_of, spread
 from .paper import JACCARDS, MS_PER_FRAME_GPU, TABLE_I
-
-
-def _runs(results: dict, model: str) -> list[dict]:
-    return [r for name, r in results["runs"].items() if name.rsplit("_seed", 1)[0] == model]
 
 
 def _versus(a: list[float], b: list[float], lower_is_better: bool = False) -> str:
@@ -47,7 +43,7 @@ def _cell(values: list[float], digits: int = 1) -> str:
 
 def paper_claims(results: dict, crop: str = "gt_centre") -> list[dict]:
     """Rows ``{"claim", "paper", "kit", "verdict"}``: the paper's claims tested on the runs of ``results``."""
-    agn, fcn = _runs(results, "agn"), _runs(results, "fcn")
+    agn, fcn = runs_of(results["runs"], "agn"), runs_of(results["runs"], "fcn")
     rows = []
     for j, claimed in zip(JACCARDS, TABLE_I["AGN (paper)"]):
         acc = [100 * r["accuracy"][crop]["accuracy"][f"{j:.2f}"] for r in agn]

@@ -95,6 +95,11 @@ def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
 RUN_LABELS = {"fcn": "FCN", "agn": "AGN", "agn+att": "AGN+att", "ggcnn": "GG-CNN"}
 
 
+def runs_of(runs: dict, model: str) -> list[dict]:
+    """The runs of one model in a ``reproduce`` results' ``runs`` (named ``"<model>_seed<k>"``)."""
+    return [r for name, r in runs.items() if name.rsplit("_seed", 1)[0] == model]
+
+
 def per_seed(results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_centre", jaccard: str = "0.25") -> dict:
     """Accuracy in % of every seed of each model in a ``reproduce`` results.json, at one crop and threshold.
 
@@ -104,7 +109,7 @@ def per_seed(results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_ce
     """
     table = {}
     for model in models:
-        runs = [r for key, r in results["runs"].items() if key.rsplit("_seed", 1)[0] == model]
+        runs = runs_of(results["runs"], model)
         if not runs:
             raise KeyError(f"no runs of {model!r} in these results (runs: {', '.join(results['runs'])})")
         runs.sort(key=lambda r: r["seed"])

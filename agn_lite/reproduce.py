@@ -49,7 +49,7 @@ from .device import resolve_device, use_threads  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .evaluate import evaluate_model, label_ceiling  # noqa: E402
 from .lesson_data import collect  # noqa: E402
-from .over_seeds import RUN_LABELS, compare_runs, summarise_runs  # noqa: E402
+from .over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs  # noqa: E402
 from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa: E402
 from .report import LABELS, markdown_report  # noqa: E402
 from .synthetic import ensure_dataset  # noqa: E402
@@ -227,10 +227,6 @@ def _evaluate_runs(jobs: dict, out_dir: Path) -> dict:
     return runs
 
 
-def _model_of(run_name: str) -> str:
-    return run_name.rsplit("_seed", 1)[0]
-
-
 def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: str = "auto") -> Path:
     """Run the whole comparison and write ``out_dir/report.md`` and ``results.json``; return the report's path."""
     out_dir = Path(out_dir)
@@ -250,10 +246,7 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
         run["final_val_loss"] = epochs[-1]["val_loss"]
         run["min_val_loss"] = min(e["val_loss"] for e in epochs)
     summary = {
-        model: {
-            crop: summarise_runs([r["accuracy"][crop] for n, r in runs.items() if _model_of(n) == model])
-            for crop in CROPS
-        }
+        model: {crop: summarise_runs([r["accuracy"][crop] for r in runs_of(runs, model)]) for crop in CROPS}
         for model in MODELS
     }
     comparison = {crop: compare_runs("AGN", summary["agn"][crop], "FCN", summary["fcn"][crop]) for crop in CROPS}
