@@ -8,10 +8,4 @@ start instantly.
 
 __version__ = "0.1.0"
 
-import os as _os
-
-# Before anything imports torch: OpenMP threads sleep while they wait instead of spinning. With
-# torch's default, one busy process beside a training run slowed its steps ~6x (see device.py).
-_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-from .doctor import doctor  # noqa: E402, F401  (stdlib only: `agn_lite.doctor()` when sliders do not show)
+from .doctor import doctor  # noqa: F401  (stdlib only: `agn_lite.doctor()` when sliders do not show)

@@ -1,6 +1,11 @@
 """``python -m agn_lite``: see :mod:`agn_lite.cli`."""
 
+import os
 import sys
+
+# Before torch is imported: OpenMP threads sleep while they wait instead of spinning. With torch's
+# default, one busy process beside a training run slowed its steps ~6x (device.py).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 if sys.argv[1:] == ["doctor"]:
     # The command for broken environments runs before the command line's imports (numpy,

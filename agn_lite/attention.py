@@ -5,10 +5,6 @@ paper says -- focus on the object -- α would be higher on the labelled grasps t
 the background. :func:`alpha_statistics` measures exactly that, per gate, over a
 dataset; ``reproduce`` reports it for every trained AGN and notebook 04 shows it.
 
-:class:`gate_mode` switches gates for ablations: ``"ones"`` (α := 1, the gate off) or
-``"mean"`` (α := its mean over the image, keeping the overall scaling the decoder was
-trained with but removing any "where") -- the fair comparison.
-
 torch is imported inside the two functions that run a network: the mask helpers here
 also serve the lessons' views, which start without loading torch.
 """
@@ -64,49 +60,19 @@ def alpha_inside_outside(alpha: np.ndarray, rectangles, image_shape) -> tuple[fl
     )
 
 
-class gate_mode:
-    """``with gate_mode(model, "mean", 1, 2): ...`` -- run an AGN with those gates in another mode.
+def attention_maps(model, x) -> tuple[np.ndarray, dict]:
+    """Run an AGN on one input (C x H x W); return ``(maps, {1: α1, 2: α2})`` as numpy arrays.
 
-    Modes are :attr:`agn_lite.models.AttentionGate.MODES`; gates are numbered 1 (fine)
-    and 2 (coarse). The previous modes come back afterwards, even if the block fails.
+    The maps are the raw 4 x H x W output; each α is at its gate's resolution (H/4, H/8).
+    Wrap the call in :func:`agn_lite.models.switch_gates` to see it with gates switched.
     Notebook 04.
-    """
-
-    def __init__(self, model, mode: str, *which: int):
-        if which:  # switching no gate is fine on any model
-            checks.gated(model, "gate_mode: model")
-        self.mode, self.gates = mode, [getattr(model, f"gate{k}") for k in which]
-
-    def __enter__(self):
-        self.saved = [gate.mode for gate in self.gates]
-        for gate in self.gates:
-            gate.mode = self.mode
-        return self
-
-    def __exit__(self, *exc):
-        for gate, mode in zip(self.gates, self.saved):
-            gate.mode = mode
-        return False
-
-
-def gates_off(model, *which: int) -> gate_mode:
-    """``with gates_off(model, 1, 2): ...`` -- those gates switched off (α := 1). Notebook 04."""
-    return gate_mode(model, "ones", *which)
-
-
-def attention_maps(model, x, off=()) -> tuple[np.ndarray, dict]:
-    """Run ``model`` on one input (C x H x W) with the gates numbered in ``off`` switched off.
-
-    Returns ``(output, alphas)``: the raw 4 x H x W maps and ``{1: alpha1, 2: alpha2}``
-    (numpy, at each gate's resolution: H/4 and H/8). Notebook 04.
     """
     checks.gated(model, "attention_maps: model")
     import torch  # noqa: PLC0415 (see the module docstring)
 
-    with gates_off(model, *off), torch.inference_mode():
+    with torch.inference_mode():
         maps, alphas = model(torch.as_tensor(x)[None], return_attention=True)
-    alpha2, alpha1 = (a[0, 0].numpy() for a in alphas)
-    return maps[0].numpy(), {1: alpha1, 2: alpha2}
+    return maps[0].numpy(), {k: a[0, 0].numpy() for k, a in alphas.items()}
 
 
 def alpha_statistics(model, dataset, batch_size: int = 16) -> dict:
@@ -128,9 +94,9 @@ def alpha_statistics(model, dataset, batch_size: int = 16) -> dict:
         items = [dataset[i] for i in range(start, min(start + batch_size, len(dataset)))]
         inputs = torch.stack([x for x, _, _ in items]).to(device)
         with torch.inference_mode():
-            _, (alpha2, alpha1) = model(inputs, return_attention=True)
-        for gate, alphas in ((1, alpha1), (2, alpha2)):
-            for alpha, (x, _, corners) in zip(alphas[:, 0].float().cpu().numpy(), items):
+            _, alphas = model(inputs, return_attention=True)
+        for gate in (1, 2):
+            for alpha, (x, _, corners) in zip(alphas[gate][:, 0].float().cpu().numpy(), items):
                 inside = alpha_mask(alpha, [GraspRectangle(c) for c in corners.numpy()], x.shape[1:])
                 sums[gate] += (alpha[inside].sum(), inside.sum(), alpha[~inside].sum(), (~inside).sum())
     result = {}

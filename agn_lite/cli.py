@@ -17,6 +17,7 @@ import warnings
 from pathlib import Path
 
 import cv2
+import matplotlib
 
 from . import checks
 from .bench import benchmark, format_benchmark, format_training_speed, training_speed
@@ -24,7 +25,7 @@ from .checkpoint import atomic_write, load_model, pretrained_path
 from .config import stored_data_dir
 from .cornell import find_cornell_samples, load_images
 from .data import CROPS, GraspDataset
-from .device import resolve_device
+from .device import resolve_device, use_threads
 from .doctor import doctor
 from .errors import InputError
 from .evaluate import evaluate_model
@@ -316,6 +317,7 @@ def _bench(args):
 
 
 def _reproduce(args):
+    matplotlib.use("Agg")  # the report's figures go to files, with or without a display
     resolve_device(args.device)
     checks.output_dir(args.out, "--out")
     report = reproduce(data=args.data, quick=args.quick, out_dir=args.out, device=args.device)
@@ -475,6 +477,7 @@ def main(argv=None) -> int:
         warnings.showwarning = _show_warning
         try:
             args = build_parser().parse_args(argv)
+            use_threads()  # the kit's CPU thread policy (device.py), for every command
             args.run(args)
         except InputError as e:
             print(f"error: {e}".replace("\n", " "), file=sys.stderr)

@@ -39,6 +39,15 @@ from .grasp import GraspRectangle, describe_dropped, load_cornell_rectangles
 from .maps import draw_maps, encode
 
 INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}  # input mode -> channels of the network input
+
+
+def input_channels(input: str) -> int:
+    """The network input's channels for input mode ``input``; an unknown mode is an InputError."""
+    if input not in INPUT_CHANNELS:
+        raise InputError(f"unknown input mode {input!r}; choose one of {', '.join(INPUT_CHANNELS)}")
+    return INPUT_CHANNELS[input]
+
+
 CROPS = ("gt_centre", "image_centre")
 
 
@@ -56,8 +65,7 @@ def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, i
     Anything else raises :class:`~agn_lite.errors.InputError`.
     Introduced in notebook 02; the dataset, the evaluation and ``predict`` all use it.
     """
-    if input not in INPUT_CHANNELS:
-        raise InputError(f"input must be one of {', '.join(INPUT_CHANNELS)}; got {input!r}")
+    input_channels(input)
     channels = []
     if input in ("rgb", "rgbd"):
         if rgb is None:
@@ -183,8 +191,7 @@ class GraspDataset(torch.utils.data.Dataset):
         warn: bool = True,
         target_stride: int = 1,
     ):
-        if input not in INPUT_CHANNELS:
-            raise InputError(f"input must be one of {', '.join(INPUT_CHANNELS)}; got {input!r}")
+        input_channels(input)
         if crop not in CROPS:
             raise InputError(f"crop must be one of {', '.join(CROPS)}; got {crop!r}")
         if not samples:
@@ -217,6 +224,10 @@ class GraspDataset(torch.utils.data.Dataset):
         if not self.samples:
             raise InputError(f"no sample has a usable positive rectangle (in {_files(self.skipped_files)})")
         self._images: dict[int, tuple] = {}
+
+    def reseed(self, seed) -> None:
+        """Restart the augmentation's random generator from ``seed`` (the trainer does it each epoch)."""
+        self.rng = np.random.default_rng(seed)
 
     def __len__(self) -> int:
         return len(self.samples)

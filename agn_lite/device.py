@@ -1,27 +1,13 @@
-"""Where the networks run: the device (CPU or a GPU) and how torch and OpenCV use the CPU's cores.
+"""Where the networks run: the device (CPU or a GPU) and how many CPU threads torch and OpenCV use.
 
 :func:`resolve_device` turns ``--device auto|cpu|cuda[:N]`` into a device, never a
-hard-coded ``cuda:0``. The CPU thread policy is applied wherever the kit runs torch:
-
-The kit's networks are thin (8-32 channels): each layer is a few milliseconds of work,
-too little to share well between threads. Measured on this kit's 2-core reference
-machine (``python -m agn_lite bench --train``, batch 8, data included):
-
-=====================================  ===========  ==================================
-torch threads                          idle         one other busy process
-=====================================  ===========  ==================================
-2, torch's default (OpenMP spin-wait)  80 ms/step   520 ms/step (the threads collapse)
-2, ``OMP_WAIT_POLICY=PASSIVE``         104 ms/step  127 ms/step
-1                                      94 ms/step   121 ms/step
-=====================================  ===========  ==================================
-
-So the kit gives torch **half the cores, at least one** (:func:`default_threads`) and
-lets OpenMP threads sleep instead of spin while they wait (``OMP_WAIT_POLICY=PASSIVE``,
-set by ``agn_lite/__init__.py`` before torch is imported). The cores left over are not
-wasted: ``reproduce`` trains one run per core in separate processes, and the machine
-stays responsive for the notebook's browser. OpenCV gets one thread: its pool costs
-more than it saves on 224 x 224 crops (measured). ``AGN_LITE_THREADS=N`` (or the
-standard ``OMP_NUM_THREADS``) overrides the choice.
+hard-coded ``cuda:0``. :func:`use_threads` is the kit's CPU policy, applied by the entry
+points (the command line, :func:`agn_lite.train.train`, reproduce's workers), never at
+import: torch gets half the cores, at least one, and OpenCV one thread, because the
+kit's thin layers are too little work to share between threads and torch's spinning
+OpenMP threads collapse when another process is busy (measured: the model card's
+"Speed settings"). ``python -m agn_lite`` also lets OpenMP threads sleep while they wait
+(``OMP_WAIT_POLICY=PASSIVE``). ``AGN_LITE_THREADS=N`` (or ``OMP_NUM_THREADS``) overrides.
 """
 
 from __future__ import annotations

@@ -286,7 +286,10 @@ class AttentionExplorer(View):
     def _run(self, index, off):
         key = (index, off)
         if key not in self._cache:
-            self._cache[key] = attention_maps(self.model, self.data.inputs[index], off)
+            from .models import switch_gates  # noqa: PLC0415 (torch is loaded by the view's first draw)
+
+            with switch_gates(self.model, "ones", *off):
+                self._cache[key] = attention_maps(self.model, self.data.inputs[index])
         return self._cache[key]
 
     def update(self, image, gate, opacity, stretch, gate1_off, gate2_off):

@@ -28,13 +28,14 @@ import numpy as np
 import torch
 
 from . import checks
-from .attention import alpha_inside_outside, attention_maps, gate_mode
+from .attention import alpha_inside_outside, attention_maps
 from .checkpoint import load_history, load_model, shipped_results
 from .data import GraspDataset, crop_transform, warp_crop
 from .evaluate import evaluate_model
 from .grasp import GraspRectangle, as_rectangle
 from .inference import grasps_from_output, predict_maps
 from .metrics import ANGLE_TOLERANCE_DEG, best_iou, match_table
+from .models import switch_gates
 from .over_seeds import spread
 from .plotting import depth_to_rgb
 from .synthetic import ensure_dataset
@@ -139,7 +140,7 @@ def attention_summary(model, data: SimpleNamespace) -> list[list]:
 
 #: The gate settings of :func:`gate_ablations`: (row label, gate mode, gates).
 GATE_ABLATIONS = (
-    ("as trained (both gates attend)", "attend", ()),
+    ("as trained (both gates attend)", None, ()),
     ("gate 1 off: alpha1 := 1", "ones", (1,)),
     ("gate 2 off: alpha2 := 1", "ones", (2,)),
     ("both off: alpha := 1", "ones", (1, 2)),
@@ -151,7 +152,7 @@ GATE_ABLATIONS = (
 
 def gate_ablations(models: dict, dataset: GraspDataset, jaccard: str = "0.25") -> list[list]:
     """Accuracy (%, J > ``jaccard``) on every image of ``dataset`` of each ``{label: AGN}`` with its
-    gates set as in each row of :data:`GATE_ABLATIONS` (:class:`agn_lite.attention.gate_mode`).
+    gates set as in each row of :data:`GATE_ABLATIONS` (:func:`agn_lite.models.switch_gates`).
 
     Returns one row per setting: its label, then one accuracy per model. The models'
     gates are left as they were. Notebook 04's ablation table.
@@ -161,7 +162,7 @@ def gate_ablations(models: dict, dataset: GraspDataset, jaccard: str = "0.25") -
     for label, mode, gates in GATE_ABLATIONS:
         row = [label]
         for model in models.values():
-            with gate_mode(model, mode, *gates):
+            with switch_gates(model, mode, *gates):
                 row.append(100 * evaluate_model(model, dataset)["accuracy"][jaccard])
         rows.append(row)
     return rows

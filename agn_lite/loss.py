@@ -1,16 +1,12 @@
-"""The training losses: the grasp-map loss and the kit's optional attention loss (notebook 03).
+"""The training losses (notebook 03): the grasp-map loss and the kit's optional attention loss.
 
 * :func:`grasp_loss` -- GG-CNN's loss, the sum over the 4 maps of their mean squared
   error, with the pixels inside a grasp counted ``positive_weight`` times.
 * :func:`attention_loss` -- **the kit's extension, not the paper's method**: binary
-  cross-entropy pulling each gate's α towards 1 near the labelled grasps and towards 0
-  elsewhere. Trained without it, the gates do not learn to single out the object
-  (notebook 04 measures this); with it, α shows where the grasps are.
+  cross-entropy pulling each gate's α towards 1 near the labelled grasps, 0 elsewhere.
 
-Both accept network outputs at a coarser grid than the targets (the AGN is trained on
-its maps at half resolution, before the final upsampling; see ``models.AGN``): the
-targets are then averaged down to the output's grid, which is what the upsampled
-output would have been compared with, on 4x fewer pixels.
+Both take outputs on a coarser grid than the targets (the AGN is trained on its H/4 maps,
+before the final upsampling): targets are then averaged down to the output's grid.
 """
 
 from __future__ import annotations
@@ -32,11 +28,10 @@ def _to_grid(targets: torch.Tensor, size) -> torch.Tensor:
 
 
 def grasp_loss(output: torch.Tensor, targets: torch.Tensor, positive_weight: float = 1.0) -> torch.Tensor:
-    """The training loss: the sum over the 4 maps of their mean squared error (GG-CNN's loss).
+    """The sum over the 4 maps of their mean squared error, grasp pixels counted ``positive_weight`` times.
 
-    ``positive_weight`` > 1 counts the pixels inside a ground-truth grasp (target
-    quality > 0) that many times: they are ~3% of a crop, and with plain MSE a small
-    network on a short CPU budget learns "no grasp anywhere" first. 1 is plain MSE.
+    Grasp pixels (target quality > 0) are a few % of a crop: with plain MSE (1) a small
+    network on a short budget learns "no grasp anywhere" first.
     """
     targets = _to_grid(targets, output.shape[-2:])
     weight = 1.0 + (positive_weight - 1.0) * (targets[:, :1] > 0)
@@ -56,15 +51,15 @@ def attention_target(quality: torch.Tensor, size, input_width: int, radius: floa
 
 
 def attention_loss(alphas, quality: torch.Tensor, input_width: int, radius: float = ATTENTION_RADIUS) -> torch.Tensor:
-    """Mean over the gates of the binary cross-entropy between α and :func:`attention_target`.
+    """Mean over the gates (``alphas``, the model's ``{gate: α}``) of the BCE between α and :func:`attention_target`.
 
-    The kit's extension (``train --attention-loss W`` adds W times this to the grasp
-    loss); an empty list of alphas (FCN, GG-CNN) gives 0.
+    ``train --attention-loss W`` adds W times this to the grasp loss; no gates (FCN,
+    GG-CNN) gives 0.
     """
     if not alphas:
         return quality.new_zeros(())
     losses = [
         F.binary_cross_entropy(a.clamp(1e-6, 1 - 1e-6), attention_target(quality, a.shape[-2:], input_width, radius))
-        for a in alphas
+        for a in alphas.values()
     ]
     return torch.stack(losses).mean()

@@ -26,35 +26,34 @@ run is reused and an interrupted one resumes, so no work is lost.
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import json
 import multiprocessing
 import multiprocessing.managers
 import os
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from tqdm.auto import tqdm
 
-matplotlib.use("Agg")  # the report is written to files, with or without a display
-
-import matplotlib.pyplot as plt  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
-
-from .attention import alpha_statistics, gate_mode  # noqa: E402
-from .bench import benchmark, training_speed  # noqa: E402
-from .checkpoint import atomic_write, load_model, read_checkpoint, write_json  # noqa: E402
-from .claims import paper_claims  # noqa: E402
-from .data import CROPS, GraspDataset  # noqa: E402
-from .device import resolve_device, use_threads  # noqa: E402
-from .errors import InputError  # noqa: E402
-from .evaluate import evaluate_model, label_ceiling  # noqa: E402
-from .lesson_data import collect  # noqa: E402
-from .over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs  # noqa: E402
-from .plotting import draw_attention_grid, plot_comparison, plot_history  # noqa: E402
-from .report import LABELS, markdown_report  # noqa: E402
-from .synthetic import ensure_dataset  # noqa: E402
-from .train import TrainConfig, train  # noqa: E402
-from .workers import exit_with_parent  # noqa: E402
+from .attention import alpha_statistics
+from .bench import benchmark, training_speed
+from .checkpoint import atomic_write, load_model, read_checkpoint, write_json
+from .claims import paper_claims
+from .data import CROPS, GraspDataset
+from .device import resolve_device, use_threads
+from .errors import InputError
+from .evaluate import evaluate_model, label_ceiling
+from .lesson_data import collect
+from .models import switch_gates
+from .over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs
+from .plotting import draw_attention_grid, plot_comparison, plot_history
+from .report import LABELS, markdown_report
+from .runs import changed_settings
+from .synthetic import ensure_dataset
+from .train import RESUME_KEYS, TrainConfig, train
+from .workers import exit_with_parent
 
 #: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
 MODELS = {
@@ -108,7 +107,7 @@ def _state(config: TrainConfig, run_dir: Path) -> tuple[str, int]:
     if not last.is_file():
         return "new", 0  # at most a best.pt from an interrupted first epoch: nothing worth keeping
     payload = read_checkpoint(last)
-    changed = [k for k, v in vars(config).items() if k != "extra" and payload["config"].get(k) != v]
+    changed = changed_settings(payload["config"], dataclasses.asdict(config), RESUME_KEYS + ("epochs",))
     if changed:
         raise InputError(
             f"'{run_dir}' holds a run with other settings ({', '.join(changed)}): "
@@ -221,7 +220,7 @@ def _evaluate_runs(jobs: dict, out_dir: Path) -> dict:
         if config.model == "agn":
             run["alpha"] = alpha_statistics(model, sets["gt_centre"])
             for mode in ("mean", "ones"):
-                with gate_mode(model, mode, 1, 2):
+                with switch_gates(model, mode, 1, 2):
                     run[f"gates_{mode}"] = evaluate_model(model, sets["gt_centre"])
         runs[name] = run
     return runs

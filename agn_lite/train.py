@@ -48,7 +48,7 @@ import hashlib
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +60,7 @@ from . import checks
 from .checkpoint import atomic_write_all, checkpoint_writer, json_writer, load_model, load_weights, write_json
 from .config import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from .data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
-from .device import resolve_device
+from .device import resolve_device, use_threads
 from .errors import InputError
 from .evaluate import evaluate_model
 from .loss import attention_loss, grasp_loss
@@ -107,8 +107,6 @@ class TrainConfig:
     attention_loss: float = 0.0  # the kit's extension: weight of loss.attention_loss (0 = the paper's AGN)
     init: str | None = None  # start from this checkpoint's weights (fine-tuning), not from random ones
     max_images: int | None = None  # use only the first N samples (quick runs)
-    normalisation: str = "rgb/255 minus image mean; depth minus mean, clipped to [-1, 1]"
-    extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
         # Cross-validation estimates what a user gets on new objects only when each fold holds its objects out
@@ -234,8 +232,7 @@ def initial_weights(model: torch.nn.Module, config: TrainConfig) -> None:
 
 def epoch_loader(dataset: GraspDataset, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1):
     """The batches of one epoch: ``batches_per_epoch`` batches of freshly augmented crops."""
-    # Augmentation is seeded per epoch too, so a resumed run repeats the same crops.
-    dataset.rng = np.random.default_rng([config.seed, epoch, rank, 1])
+    dataset.reseed([config.seed, epoch, rank, 1])  # augmentation seeded per epoch: a resumed run repeats its crops
     return torch.utils.data.DataLoader(
         torch.utils.data.Subset(dataset, epoch_indices(len(dataset), config, epoch, rank, world)),
         batch_size=config.batch_size,
@@ -248,8 +245,7 @@ def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, c
     """One optimisation step on one batch; returns the loss.
 
     The loss compares the maps before the network's last (parameter-free) upsampling
-    with targets on that grid (the dataset draws them there: ``target_stride``); see
-    :mod:`agn_lite.loss`.
+    with targets on that grid (the dataset draws them there: ``target_stride``).
     """
     inputs = inputs.contiguous(memory_format=torch.channels_last)  # measured faster for thin convs on a CPU
     output, alphas = net(inputs, return_attention=True, upsample=False)
@@ -281,6 +277,7 @@ def train(
     history dict (also written to ``history.json``). Introduced in notebook 03.
     """
     config.validate()
+    use_threads()  # the kit's CPU thread policy (device.py)
     check_init(config, [out_dir])  # before any image is read, and before the old run is touched
     with run_folder(out_dir, resume=resume, overwrite=overwrite) as run:
         return _train(config, run, device, resume, progress, on_epoch)
@@ -349,46 +346,19 @@ def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, 
         if rank == 0:  # the writing process: a kill between the last.pt and history.json writes is put right
             repair_history(out_dir, history)
     run.start()  # every check passed: only now does --overwrite move the old run aside
-    net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
-    main = rank == 0
-    for epoch in range(start, config.epochs):
-        net.train()
-        losses = []
-        bar = tqdm(
-            epoch_loader(dataset, config, epoch, rank, world),
-            desc=f"epoch {epoch + 1}/{config.epochs}",
-            leave=False,
-            disable=not (progress and main),
-        )
-        for step, (inputs, targets, _) in enumerate(bar, start=epoch * config.batches_per_epoch):
-            for group in optimiser.param_groups:  # set from the step number, so a resumed run matches
-                group["lr"] = config.lr * _lr_factor(config, step / (config.epochs * config.batches_per_epoch))
-            losses.append(training_step(net, optimiser, inputs.to(device), targets.to(device), config))
-            bar.set_postfix(loss=f"{np.mean(losses):.4f}")
-        if world > 1:
-            _average_buffers(model, world)
-        if not main:
-            continue
-        result = evaluate_model(model, val_set)
-        record = {
-            "epoch": epoch + 1,
-            "train_loss": float(np.mean(losses)),
-            "val_loss": result["loss"],
-            "val_accuracy": result["accuracy"]["0.25"],
-            "val_iou": result["mean_iou"],
-        }
+
+    def save(record):  # after each epoch, on the writing process: the run's files, then the caller's hook
         history["epochs"].append(record)
-        best = (
-            config.select == "last"
-            or history["best_epoch"] is None
-            or _better(record, history["epochs"][history["best_epoch"] - 1])
-        )
+        best = config.select == "last" or history["best_epoch"] is None
+        best = best or _better(record, history["epochs"][history["best_epoch"] - 1])
         files = {}  # written together (a full disk changes none of them), renamed in this order
         if best:
-            history["best_epoch"] = epoch + 1
-            files[out_dir / "best.pt"] = checkpoint_writer(model, saved_config, epoch=epoch + 1, validation=record)
+            history["best_epoch"] = record["epoch"]
+            files[out_dir / "best.pt"] = checkpoint_writer(
+                model, saved_config, epoch=record["epoch"], validation=record
+            )
         files[out_dir / "last.pt"] = checkpoint_writer(
-            model, saved_config, epoch=epoch + 1, optimizer=optimiser.state_dict(), history=json.dumps(history)
+            model, saved_config, epoch=record["epoch"], optimizer=optimiser.state_dict(), history=json.dumps(history)
         )
         files[out_dir / "history.json"] = json_writer(history)
         atomic_write_all(files)
@@ -397,27 +367,76 @@ def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, 
             on_epoch(record)
         if progress:
             tqdm.write(
-                f"epoch {epoch + 1:3d}/{config.epochs}  loss {record['train_loss']:.4f}  "
+                f"epoch {record['epoch']:3d}/{config.epochs}  loss {record['train_loss']:.4f}  "
                 f"val loss {record['val_loss']:.4f}  val acc@0.25 {record['val_accuracy']:.3f}  "
                 f"val IoU {record['val_iou']:.3f}{'  *best' if best else ''}"
             )
+
+    fit(model, optimiser, dataset, val_set, config, device, start, rank, world, progress, save)
     if world > 1:
         digests = [None] * world
         dist.all_gather_object(digests, _weights_digest(model))
-        if main:
+        if rank == 0:
             history["ddp_weight_digests"] = digests
             write_json(out_dir / "history.json", history)
-        del net  # DDP's reducer holds the process group: free it first, and leave together, so
-        dist.barrier()  # no process tears gloo down while the other still talks to it (an abort at exit)
+        dist.barrier()  # leave together, so no process tears gloo down while another still talks to it
         dist.destroy_process_group()
     return history
 
 
-def _lr_factor(config: TrainConfig, progress: float) -> float:
-    """Learning-rate multiplier at ``progress`` in [0, 1]: constant, or a cosine decay to 0."""
-    if config.schedule == "cosine":
-        return 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
-    return 1.0
+def fit(
+    model, optimiser, dataset, val_set, config, device="cpu", start_epoch=0, rank=0, world=1, progress=True, save=None
+):
+    """The training loop: epochs of freshly augmented batches, one optimiser step each.
+
+    After each epoch the first process scores ``val_set`` and passes the epoch's record
+    to ``save`` (:func:`train` writes the run's checkpoints there). Under ``torchrun``
+    (``world`` > 1) the model is wrapped in DistributedDataParallel. Notebook 03.
+    """
+    net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    schedule = lr_schedule(optimiser, config, start_epoch * config.batches_per_epoch)
+    for epoch in range(start_epoch, config.epochs):
+        net.train()
+        batches = tqdm(
+            epoch_loader(dataset, config, epoch, rank, world),
+            desc=f"epoch {epoch + 1}/{config.epochs}",
+            leave=False,
+            disable=not (progress and rank == 0),
+        )
+        losses = []
+        for inputs, targets, _ in batches:
+            losses.append(training_step(net, optimiser, inputs.to(device), targets.to(device), config))
+            schedule.step()
+            batches.set_postfix(loss=f"{np.mean(losses):.4f}")
+        if world > 1:
+            _average_buffers(model, world)  # DDP syncs the gradients, not BatchNorm's running statistics
+        if rank == 0:
+            result = evaluate_model(model, val_set)
+            record = {
+                "epoch": epoch + 1,
+                "train_loss": float(np.mean(losses)),
+                "val_loss": result["loss"],
+                "val_accuracy": result["accuracy"]["0.25"],
+                "val_iou": result["mean_iou"],
+            }
+            if save is not None:
+                save(record)
+    # (the DDP wrapper, which holds the process group, is freed on return: before train() destroys the group)
+
+
+def lr_schedule(optimiser, config: TrainConfig, start_step: int = 0) -> torch.optim.lr_scheduler.LambdaLR:
+    """torch's ``LambdaLR`` for the run's schedule (constant, or a cosine decay to 0), at ``start_step``.
+
+    Set from the step number, so a resumed run continues the schedule exactly.
+    """
+    total = config.epochs * config.batches_per_epoch
+
+    def factor(step):
+        return 0.5 * (1 + math.cos(math.pi * min(step / total, 1.0))) if config.schedule == "cosine" else 1.0
+
+    for group in optimiser.param_groups:
+        group.setdefault("initial_lr", config.lr)
+    return torch.optim.lr_scheduler.LambdaLR(optimiser, factor, last_epoch=start_step - 1)
 
 
 def _better(a: dict, b: dict) -> bool:
@@ -425,10 +444,8 @@ def _better(a: dict, b: dict) -> bool:
     return (a["val_accuracy"], -a["val_loss"]) > (b["val_accuracy"], -b["val_loss"])
 
 
-# What a resumed run must share with its last.pt: every setting but the length (see _resume) and the notes.
-_RESUME_KEYS = tuple(
-    f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("epochs", "normalisation", "extra")
-)
+# What a resumed run must share with its last.pt: every setting but the length (see _resume).
+RESUME_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig) if f.name != "epochs")
 
 
 def _resume(path: Path, config: dict, model, optimiser, device):
@@ -437,7 +454,7 @@ def _resume(path: Path, config: dict, model, optimiser, device):
     payload = read_last_checkpoint(path, map_location=device)
     old = {"select": "validation"} | payload["config"]  # runs from before select existed chose on validation
     # A constant learning rate lets a finished run be extended; a cosine schedule depends on the total.
-    keys = _RESUME_KEYS + (("epochs",) if config.get("schedule") == "cosine" else ())
+    keys = RESUME_KEYS + (("epochs",) if config.get("schedule") == "cosine" else ())
     changed = changed_settings(old, config, keys)
     if changed:
         raise InputError(f"--resume: '{path}' was trained with different settings (" + ", ".join(changed) + ")")

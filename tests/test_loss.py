@@ -42,6 +42,6 @@ def test_attention_loss_prefers_alpha_on_the_grasps():
     quality[0, 0, 10:14, 10:14] = 1
     target = attention_target(quality, (32, 32), input_width=128)
     good, bad = 0.05 + 0.9 * target, 0.95 - 0.9 * target
-    assert attention_loss([good], quality, 128) < attention_loss([torch.full_like(good, 0.5)], quality, 128)
-    assert attention_loss([torch.full_like(good, 0.5)], quality, 128) < attention_loss([bad], quality, 128)
-    assert float(attention_loss([], quality, 128)) == 0.0
+    assert attention_loss({1: good}, quality, 128) < attention_loss({1: torch.full_like(good, 0.5)}, quality, 128)
+    assert attention_loss({1: torch.full_like(good, 0.5)}, quality, 128) < attention_loss({1: bad}, quality, 128)
+    assert float(attention_loss({}, quality, 128)) == 0.0

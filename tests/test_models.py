@@ -7,7 +7,7 @@ import torch.nn.functional as F
 from agn_lite.data import INPUT_CHANNELS
 from agn_lite.errors import InputError
 from agn_lite.inference import fold_batchnorm
-from agn_lite.models import AGN, FCN, GGCNN, MODEL_NAMES, AttentionGate, Conv1x1, build_model, count_parameters
+from agn_lite.models import AGN, FCN, GGCNN, MODEL_NAMES, AttentionGate, build_model, count_parameters, switch_gates
 
 SIZES = [(224, 224), (96, 128)]  # multiples of the AGN's stride, 16
 
@@ -27,11 +27,11 @@ def test_output_shapes(name, mode):
             maps, alphas = model(x, return_attention=True)
         assert maps.shape == (1, 4, h, w)
         if name == "agn":
-            assert [a.shape for a in alphas] == [(1, 1, h // 8, w // 8), (1, 1, h // 4, w // 4)]
-            for a in alphas:
+            assert {k: a.shape for k, a in alphas.items()} == {2: (1, 1, h // 8, w // 8), 1: (1, 1, h // 4, w // 4)}
+            for a in alphas.values():
                 assert a.min() > 0 and a.max() < 1
         else:
-            assert alphas == []
+            assert alphas == {}
     with torch.no_grad():  # the plain call returns the same maps
         assert torch.equal(model(x), maps)
 
@@ -81,25 +81,16 @@ def test_attention_gate_matches_equation():
     torch.testing.assert_close(alpha2, alpha)
 
 
-def test_disabled_gate_is_identity_and_matches_fcn():
+def test_gates_switched_off_give_the_fcn():
     torch.manual_seed(2)
-    gate = AttentionGate(8, 8, 4)
-    gate.enabled = False
-    f = torch.randn(1, 8, 6, 6)
-    out, alpha = gate(f, torch.randn(1, 8, 3, 3))
-    assert torch.equal(out, f) and torch.equal(alpha, torch.ones(1, 1, 6, 6))
-
     agn, fcn = AGN("rgb").eval(), FCN("rgb").eval()
     missing = fcn.load_state_dict(agn.state_dict(), strict=False)
     assert missing.missing_keys == [] and all("gate" in k for k in missing.unexpected_keys)
-    for m in agn.modules():
-        if isinstance(m, AttentionGate):
-            m.enabled = False
     x = torch.randn(1, 3, 64, 96)
-    with torch.no_grad():
+    with torch.no_grad(), switch_gates(agn, "ones", 1, 2):
         maps, alphas = agn(x, return_attention=True)
         torch.testing.assert_close(maps, fcn(x))
-        assert all(torch.equal(a, torch.ones_like(a)) for a in alphas) and len(alphas) == 2
+        assert len(alphas) == 2 and all(torch.equal(a, torch.ones_like(a)) for a in alphas.values())
 
 
 @pytest.mark.parametrize("cls", [AGN, FCN])
@@ -112,23 +103,30 @@ def test_non_divisible_size_raises(cls):
     assert model.stride == 16
 
 
-def test_gate_modes_ones_and_mean():
+def test_switch_gates_replaces_alpha_and_restores_it_even_after_an_error():
     torch.manual_seed(6)
-    gate = AttentionGate(8, 16, 4)
-    f, g = torch.randn(2, 8, 12, 12), torch.randn(2, 16, 6, 6)
-    _, alpha = gate(f, g)
-    gate.mode = "mean"  # alpha := its own mean over each image: same scale, no "where"
-    out, flat = gate(f, g)
-    expected = alpha.mean(dim=(2, 3), keepdim=True)
-    torch.testing.assert_close(flat, expected.expand_as(alpha))
-    torch.testing.assert_close(out, f * expected)
-    gate.mode = "ones"
-    assert not gate.enabled and torch.equal(gate(f, g)[0], f)
-    gate.enabled = True
-    assert gate.mode == "attend"
-    gate.mode = "half"
-    with pytest.raises(InputError, match="attend, ones, mean"):
-        gate(f, g)
+    agn = AGN().eval()
+    x = torch.randn(2, 3, 64, 64)
+    with torch.no_grad():
+        maps, alphas = agn(x, return_attention=True)
+        with switch_gates(agn, "mean", 2):  # gate 2 is the first gate: its inputs are the same as trained
+            _, flat = agn(x, return_attention=True)
+        torch.testing.assert_close(flat[2], alphas[2].mean(dim=(2, 3), keepdim=True).expand_as(alphas[2]))
+        with switch_gates(agn, "ones", 2):
+            _, passed = agn(x, return_attention=True)
+        assert torch.equal(passed[2], torch.ones_like(alphas[2]))
+        assert not torch.equal(passed[1], alphas[1])  # gate 1 sees what the switched gate 2 let through
+        with pytest.raises(RuntimeError), switch_gates(agn, "ones", 1, 2):
+            raise RuntimeError
+        with switch_gates(agn, None, 1, 2):  # None: as trained
+            torch.testing.assert_close(agn(x), maps)
+        torch.testing.assert_close(agn(x), maps)  # the hooks are gone
+    with pytest.raises(InputError, match="None or one of ones, mean"):
+        switch_gates(agn, "half", 1).__enter__()
+    with pytest.raises(InputError, match="numbered 1 and 2"):
+        switch_gates(agn, "ones", 3).__enter__()
+    with pytest.raises(InputError, match="expected an AGN"):
+        switch_gates(FCN(), "ones", 1).__enter__()
 
 
 def test_maps_before_the_last_upsampling():
@@ -140,15 +138,6 @@ def test_maps_before_the_last_upsampling():
         assert small.shape == (1, 4, 96 // model.output_stride, 128 // model.output_stride)
         torch.testing.assert_close(F.interpolate(small, size=(96, 128), mode="bilinear", align_corners=False), model(x))
     assert GGCNN.output_stride == 1
-
-
-def test_conv1x1_is_a_1x1_convolution_in_both_layouts():
-    torch.manual_seed(8)
-    conv = Conv1x1(5, 3)
-    x = torch.randn(2, 5, 7, 9)
-    expected = F.conv2d(x, conv.weight, conv.bias)
-    torch.testing.assert_close(conv(x), expected)
-    torch.testing.assert_close(conv(x.contiguous(memory_format=torch.channels_last)), expected)
 
 
 def test_wrong_channels_raise():

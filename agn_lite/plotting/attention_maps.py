@@ -7,7 +7,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .. import checks
-from ..attention import GATES, alpha_inside_outside, alpha_mask, attention_maps, gate_mode
+from ..attention import GATES, alpha_inside_outside, alpha_mask, attention_maps
 from ..maps import decode, detect_grasps
 from .common import GT_COLOUR, PRED_COLOUR, _colorbar, _off
 from .grasps import plot_rectangles
@@ -112,7 +112,7 @@ def draw_alpha_scales(model, data, index: int = 0):
 
 #: The gate settings of :func:`draw_gate_ablations`: (column title, gate mode).
 ABLATION_PANELS = (
-    ("alpha as trained", "attend"),
+    ("alpha as trained", None),
     ("alpha := its mean", "mean"),
     ("alpha := 1 (gates off)", "ones"),
 )
@@ -127,12 +127,14 @@ def draw_gate_ablations(models: dict, data, index: int = 0):
     map's maximum. ``data`` as for :func:`draw_attention_grid`. Returns the figure.
     """
     checks.not_empty(models, "draw_gate_ablations: models", "{name: AGN} entries")
+    from ..models import switch_gates  # noqa: PLC0415 (torch: only when an ablation is drawn)
+
     image, truths, x = data.images[index], data.truths[index], data.inputs[index]
     fig, axes = plt.subplots(len(models), 1 + len(ABLATION_PANELS), figsize=(10, 2.6 * len(models)), squeeze=False)
     for row, (label, model) in enumerate(models.items()):
         _image_with_labels(axes[row][0], image, truths, f"{label}: image {index} + labels")
         for col, (title, mode) in enumerate(ABLATION_PANELS, start=1):
-            with gate_mode(model, mode, 1, 2):
+            with switch_gates(model, mode, 1, 2):
                 output, _ = attention_maps(model, x)
             q, angle, width = decode(*output)
             ax = axes[row][col]
