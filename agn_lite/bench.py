@@ -42,10 +42,11 @@ from .checkpoint import WEIGHTS_DIR, load_model
 from .cornell import find_cornell_samples
 from .data import GraspDataset, crop_transform, image_centre, preprocess, warp_crop
 from .device import device_name, resolve_device
+from .fit import epoch_loader, training_step
 from .inference import fold_batchnorm, grasps_from_output, predict_maps
 from .models import MODEL_NAMES, build_model, count_parameters
 from .synthetic import generate_dataset, render_scene
-from .train import TrainConfig, epoch_loader, training_step
+from .train import TrainConfig
 
 MIN_WARMUP_S = 0.5  # seconds of warm-up at least, whatever ``warmup`` says
 SLACK = 1.25  # end-to-end may exceed the sum of its parts by 25% (+0.5 ms) before it is flagged
@@ -224,8 +225,8 @@ def training_speed(
     """Training steps per second at the default batch size, data included, as ``train`` runs them.
 
     A small synthetic set (``n_images``, generated into a temporary folder in about a
-    second) feeds the real loop: :func:`agn_lite.train.epoch_loader` (crops, augmentation,
-    target maps) and :func:`agn_lite.train.training_step` (forward, loss, backward,
+    second) feeds the real loop: :func:`agn_lite.fit.epoch_loader` (crops, augmentation,
+    target maps) and :func:`agn_lite.fit.training_step` (forward, loss, backward,
     Adam). Images are decoded once and cached, as in a real run after its first epoch.
     Returns ``{"device", "model", "batch_size", "steps", "steps_per_s", "ms_per_step", "data_ms"}``;
     ``data_ms`` is the part of a step spent preparing its batch.

@@ -1,44 +1,26 @@
-"""Training: ``python -m agn_lite train`` (notebook 03 calls :func:`train` directly).
+"""Training: ``python -m agn_lite train`` (notebook 03 calls :func:`train`).
 
-Defaults follow the paper: Adam, learning rate 0.001, batch 8, 30 epochs, a 90/10
-train/test split. Choices the paper leaves open are made explicit here:
+The paper's settings (Adam, learning rate 0.001, batch 8, 30 epochs, 90/10 split) and
+the choices it leaves open, made explicit (the model card gives the measurements):
 
-* **What an epoch is.** With 54 training images, one pass is 7 batches: far too
-  little to learn from. An epoch here is ``batches_per_epoch`` (default 50) batches
-  of freshly augmented crops drawn with replacement, as GG-CNN does (it uses 1000).
-* **Loss and schedule.** MSE on the 4 maps with the pixels inside a grasp counted
-  ``positive_weight`` (10) times, and a cosine decay of the learning rate. Measured on
-  the synthetic set: with plain MSE and a constant rate the 7k-parameter net predicts
-  quality below the detection threshold everywhere for the whole CPU budget.
-* **Where the model is selected.** The test split (``test_fraction``, or one of
-  ``folds``) is set aside first and never looked at. From the rest, ``val_fraction``
-  becomes a validation split, scored after every epoch. ``best.pt`` holds the epoch with
-  the best validation accuracy (``select="validation"``, the default), or the last
-  epoch's (``select="last"``: the end of the cosine schedule). Measured (model card):
-  fine-tuning on a few dozen real images overfits, and the validation choice scored
-  better on held-out objects; from scratch on the 450-image synthetic set the last
-  epoch did, so ``reproduce`` and the shipped synthetic weights use it. (The reference
-  codebases select on the split they report: a leak.)
-* **Two seeds.** ``split_seed`` decides which images are test and validation;
-  ``seed`` the initial weights, the augmentation and the batch order. Runs that differ
-  only in ``seed`` are scored on the same images, so their spread is the spread of
-  the training itself (``reproduce`` reports it).
-* **The loss on the coarse grid.** The AGN's maps are computed at a quarter of the
-  input size and upsampled at the end; training compares them *before* that last,
-  parameter-free step with targets drawn on the same grid (the upsampling adds no
-  information; 16x fewer pixels, see :mod:`agn_lite.loss`), and runs the convolutions
-  in the channels-last memory layout. Both measured faster on a CPU.
-* **Extensions (off by default).** ``init`` starts from a checkpoint's weights
-  (fine-tuning, e.g. the shipped synthetic AGN on a small real set);
-  ``attention_loss`` adds the kit's supervision of the gates (not the paper's method).
+* **An epoch** is ``batches_per_epoch`` (50) batches of freshly augmented crops drawn with
+  replacement, as GG-CNN does (it uses 1000): one pass over a few dozen images is too
+  little to learn from.
+* **Loss and schedule**: MSE on the 4 maps with grasp pixels counted ``positive_weight``
+  (10) times, on the AGN's H/4 maps (see :mod:`agn_lite.loss`), and a cosine decay of the
+  learning rate.
+* **Model selection**: the test split (``test_fraction`` or a fold) is set aside first and
+  never looked at. ``best.pt`` is the epoch with the best accuracy on a validation split
+  (``select="validation"``) or the last one (``"last"``).
+* **Two seeds**: ``split_seed`` picks the test and validation images, ``seed`` the initial
+  weights, augmentation and batch order, so runs that differ in ``seed`` are scored on
+  the same images.
 
-Everything is seeded: on a CPU two runs with the same config and thread count give
-identical weights. Each epoch writes ``last.pt`` (weights, optimiser, history) and, when
-better, ``best.pt``, plus ``history.json``, atomically and together (a full disk changes
-none of them); ``resume=True`` carries
-on from ``last.pt``. Under ``torchrun`` the same code runs DistributedDataParallel
-(gloo on CPU, nccl on GPU): each process draws its own share of every epoch's
-batches, and rank 0 validates and writes the files.
+:func:`fit` is the loop itself. :func:`train` wraps it in a run folder: every epoch
+writes ``last.pt``, ``best.pt`` and ``history.json`` atomically and together,
+``resume=True`` carries on from ``last.pt``, and under ``torchrun`` the same code runs
+DistributedDataParallel (rank 0 validates and writes). Two runs with the same config and
+thread count give identical weights on a CPU.
 """
 
 from __future__ import annotations
@@ -46,12 +28,10 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
@@ -62,8 +42,7 @@ from .config import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from .data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
 from .device import resolve_device, use_threads
 from .errors import InputError
-from .evaluate import evaluate_model
-from .loss import attention_loss, grasp_loss
+from .fit import fit
 from .models import MODEL_NAMES, build_model, count_parameters
 from .runs import RUN_FILES, changed_settings, read_last_checkpoint, repair_history, run_folder
 from .splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
@@ -186,33 +165,11 @@ def run_data(config: dict, checkpoint) -> Path:
     return folder
 
 
-def epoch_indices(n_samples: int, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1) -> list[int]:
-    """The sample indices of one epoch for one process: seeded by (seed, epoch), sharded by rank.
-
-    This is the distributed sampler: every process computes the same global list and
-    takes every ``world``-th entry, so ranks never overlap and a resumed run draws
-    exactly what the uninterrupted run would have.
-    """
-    rng = np.random.default_rng([config.seed, epoch])
-    total = config.batches_per_epoch * config.batch_size * world
-    return rng.integers(0, n_samples, size=total)[rank::world].tolist()
-
-
 def _weights_digest(model: torch.nn.Module) -> str:
     digest = hashlib.sha256()
     for value in model.state_dict().values():
         digest.update(value.detach().cpu().numpy().tobytes())
     return digest.hexdigest()[:16]
-
-
-def _average_buffers(model: torch.nn.Module, world: int) -> None:
-    """Average BatchNorm running statistics over the processes (DDP syncs gradients, not these)."""
-    for buffer in model.buffers():
-        if buffer.is_floating_point():
-            dist.all_reduce(buffer)
-            buffer /= world
-        else:
-            dist.broadcast(buffer, 0)
 
 
 def _setup_distributed(device: str):
@@ -228,34 +185,6 @@ def initial_weights(model: torch.nn.Module, config: TrainConfig) -> None:
     """Load ``config.init``'s weights into ``model`` (fine-tuning); the checkpoint must fit the model."""
     if config.init:
         model.load_state_dict(load_model(config.init, model=config.model, input=config.input)[0].state_dict())
-
-
-def epoch_loader(dataset: GraspDataset, config: TrainConfig, epoch: int, rank: int = 0, world: int = 1):
-    """The batches of one epoch: ``batches_per_epoch`` batches of freshly augmented crops."""
-    dataset.reseed([config.seed, epoch, rank, 1])  # augmentation seeded per epoch: a resumed run repeats its crops
-    return torch.utils.data.DataLoader(
-        torch.utils.data.Subset(dataset, epoch_indices(len(dataset), config, epoch, rank, world)),
-        batch_size=config.batch_size,
-        num_workers=0,
-        collate_fn=GraspDataset.collate,
-    )
-
-
-def training_step(net, optimiser, inputs: torch.Tensor, targets: torch.Tensor, config: TrainConfig) -> float:
-    """One optimisation step on one batch; returns the loss.
-
-    The loss compares the maps before the network's last (parameter-free) upsampling
-    with targets on that grid (the dataset draws them there: ``target_stride``).
-    """
-    inputs = inputs.contiguous(memory_format=torch.channels_last)  # measured faster for thin convs on a CPU
-    output, alphas = net(inputs, return_attention=True, upsample=False)
-    loss = grasp_loss(output, targets, config.positive_weight)
-    if config.attention_loss:
-        loss = loss + config.attention_loss * attention_loss(alphas, targets[:, :1], inputs.shape[-1])
-    optimiser.zero_grad(set_to_none=True)
-    loss.backward()
-    optimiser.step()
-    return loss.item()
 
 
 def train(
@@ -382,61 +311,6 @@ def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, 
         dist.barrier()  # leave together, so no process tears gloo down while another still talks to it
         dist.destroy_process_group()
     return history
-
-
-def fit(
-    model, optimiser, dataset, val_set, config, device="cpu", start_epoch=0, rank=0, world=1, progress=True, save=None
-):
-    """The training loop: epochs of freshly augmented batches, one optimiser step each.
-
-    After each epoch the first process scores ``val_set`` and passes the epoch's record
-    to ``save`` (:func:`train` writes the run's checkpoints there). Under ``torchrun``
-    (``world`` > 1) the model is wrapped in DistributedDataParallel. Notebook 03.
-    """
-    net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
-    schedule = lr_schedule(optimiser, config, start_epoch * config.batches_per_epoch)
-    for epoch in range(start_epoch, config.epochs):
-        net.train()
-        batches = tqdm(
-            epoch_loader(dataset, config, epoch, rank, world),
-            desc=f"epoch {epoch + 1}/{config.epochs}",
-            leave=False,
-            disable=not (progress and rank == 0),
-        )
-        losses = []
-        for inputs, targets, _ in batches:
-            losses.append(training_step(net, optimiser, inputs.to(device), targets.to(device), config))
-            schedule.step()
-            batches.set_postfix(loss=f"{np.mean(losses):.4f}")
-        if world > 1:
-            _average_buffers(model, world)  # DDP syncs the gradients, not BatchNorm's running statistics
-        if rank == 0:
-            result = evaluate_model(model, val_set)
-            record = {
-                "epoch": epoch + 1,
-                "train_loss": float(np.mean(losses)),
-                "val_loss": result["loss"],
-                "val_accuracy": result["accuracy"]["0.25"],
-                "val_iou": result["mean_iou"],
-            }
-            if save is not None:
-                save(record)
-    # (the DDP wrapper, which holds the process group, is freed on return: before train() destroys the group)
-
-
-def lr_schedule(optimiser, config: TrainConfig, start_step: int = 0) -> torch.optim.lr_scheduler.LambdaLR:
-    """torch's ``LambdaLR`` for the run's schedule (constant, or a cosine decay to 0), at ``start_step``.
-
-    Set from the step number, so a resumed run continues the schedule exactly.
-    """
-    total = config.epochs * config.batches_per_epoch
-
-    def factor(step):
-        return 0.5 * (1 + math.cos(math.pi * min(step / total, 1.0))) if config.schedule == "cosine" else 1.0
-
-    for group in optimiser.param_groups:
-        group.setdefault("initial_lr", config.lr)
-    return torch.optim.lr_scheduler.LambdaLR(optimiser, factor, last_epoch=start_step - 1)
 
 
 def _better(a: dict, b: dict) -> bool:

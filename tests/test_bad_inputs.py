@@ -23,6 +23,7 @@ import torch
 
 import agn_lite.checkpoint as checkpoint_module
 import agn_lite.checks as checks_module
+import agn_lite.fit as fit_module
 import agn_lite.train as train_module
 from agn_lite.checkpoint import FORMAT, load_model, read_checkpoint, save_checkpoint, write_json
 from agn_lite.cli import main
@@ -403,7 +404,7 @@ def test_a_second_run_on_the_same_folder_refuses_naming_the_first(tiny_dataset, 
         second.append(cli(capsys, *argv, "--seed", "1"))
         return evaluate_model(model, dataset)
 
-    monkeypatch.setattr(train_module, "evaluate_model", start_a_second_run_meanwhile)
+    monkeypatch.setattr(fit_module, "evaluate_model", start_a_second_run_meanwhile)
     assert cli(capsys, *argv)[0] == 0
     ((code, _, err),) = second
     assert code == 2 and len(err.strip().splitlines()) == 1

@@ -207,7 +207,7 @@ class PaintedAlpha(torch.nn.Module):
 
     def forward(self, x, return_attention=False):
         a = x[:, :1]
-        return x, [torch.nn.functional.avg_pool2d(a, 8), torch.nn.functional.avg_pool2d(a, 4)]
+        return x, {2: torch.nn.functional.avg_pool2d(a, 8), 1: torch.nn.functional.avg_pool2d(a, 4)}
 
 
 def painted_data():

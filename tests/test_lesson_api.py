@@ -13,11 +13,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from agn_lite import interactive, lesson_data, plotting  # noqa: E402
-from agn_lite.attention import attention_maps, gates_off  # noqa: E402
+from agn_lite.attention import attention_maps  # noqa: E402
 from agn_lite.errors import InputError  # noqa: E402
 from agn_lite.exercises import check_iou  # noqa: E402
 from agn_lite.grasp import Grasp  # noqa: E402
-from agn_lite.models import FCN  # noqa: E402
+from agn_lite.models import FCN, switch_gates  # noqa: E402
 
 IMAGE = np.zeros((100, 120, 3), np.uint8)
 GRASP = Grasp(50, 40, 0.0, 30, 10)
@@ -41,7 +41,7 @@ CASES = [
     ("summary-fcn", lambda: lesson_data.attention_summary(FCN(), None), ["attention_summary: model", "FCN"]),
     ("alpha-scales-fcn", lambda: plotting.draw_alpha_scales(FCN(), None), ["draw_alpha_scales: model"]),
     ("histograms-fcn", lambda: plotting.plot_alpha_histograms(FCN(), None), ["plot_alpha_histograms: model"]),
-    ("gates-off-fcn", lambda: gates_off(FCN(), 1), ["gate_mode: model", "expected an AGN"]),
+    ("gates-off-fcn", lambda: switch_gates(FCN(), "ones", 1).__enter__(), ["switch_gates", "expected an AGN"]),
     ("alpha-maps-fcn", lambda: attention_maps(FCN(), np.zeros((3, 64, 64), np.float32)), ["attention_maps: model"]),
     ("sweep-empty", lambda: plotting.plot_jaccard_sweep({}), ["plot_jaccard_sweep: results", "empty dict"]),
     ("history-empty", lambda: plotting.plot_history({}), ["plot_history: histories"]),

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 import agn_lite.config as config_module
+import agn_lite.fit as fit_module
 import agn_lite.train as train_module
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
 from agn_lite.cli import main
@@ -184,7 +185,7 @@ def test_a_replacement_that_fails_before_its_first_checkpoint_gives_the_old_run_
         assert not (tmp_path / "run" / "last.pt").exists()  # moved aside only now, every check passed
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(train_module, "training_step", interrupted)
+    monkeypatch.setattr(fit_module, "training_step", interrupted)
     config = TrainConfig(data=str(bench / "data"), **API_TINY | {"seed": 1})
     with pytest.raises(KeyboardInterrupt):
         train(config, tmp_path / "run", overwrite=True, progress=False)
@@ -260,7 +261,7 @@ def test_resume_finishes_a_cross_validation_killed_mid_fold(tiny_dataset, tmp_pa
     argv = ["train", "--data", tiny_dataset, "--model", "fcn", "--batches-per-epoch", "1", "--batch-size", "2"]
     argv += ["--epochs", "2", "--val-fraction", "0.2", "--folds", "3", "--out", tmp_path / "cv"]
     steps = []
-    real_step = train_module.training_step
+    real_step = fit_module.training_step
 
     def killed_in_fold2(*args):
         steps.append(1)
@@ -268,7 +269,7 @@ def test_resume_finishes_a_cross_validation_killed_mid_fold(tiny_dataset, tmp_pa
             raise KeyboardInterrupt
         return real_step(*args)
 
-    monkeypatch.setattr(train_module, "training_step", killed_in_fold2)
+    monkeypatch.setattr(fit_module, "training_step", killed_in_fold2)
     assert cli(capsys, *argv)[0] == 130
     monkeypatch.undo()
     before = snapshot(tmp_path)

@@ -316,20 +316,21 @@ def test_draw_alpha_scales_absolute_and_stretched(agn):
 
 
 def test_draw_gate_ablations_rows_columns_and_raw_quality(agn):
-    from agn_lite.attention import attention_maps, gate_mode
+    from agn_lite.attention import attention_maps
     from agn_lite.maps import decode
+    from agn_lite.models import switch_gates
 
     data = image_data()
     fig = plotting.draw_gate_ablations({"AGN": agn, "again": agn}, data, index=2)
     panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
     assert len(panels) == 2 * 4 and panels[4].get_title() == "again: image 2 + labels"
     for (title, mode), ax in zip(plotting.ABLATION_PANELS, panels[1:4]):
-        with gate_mode(agn, mode, 1, 2):
+        with switch_gates(agn, mode, 1, 2):
             q = decode(*attention_maps(agn, data.inputs[2])[0])[0]
         assert np.allclose(ax.images[0].get_array(), q)  # the raw map, not clipped
         assert ax.get_title() == f"{title}\nquality up to {q.max():.2f}" and ax.images[0].get_clim() == (0.0, 1.0)
     assert not np.allclose(panels[1].images[0].get_array(), panels[2].images[0].get_array())
-    assert agn.gate1.mode == agn.gate2.mode == "attend"
+    assert not agn.gate1._forward_hooks and not agn.gate2._forward_hooks  # the gates work as trained again
     assert {ax.images[0].colorbar.extend for ax in panels if ax.images and ax.images[0].colorbar} == {"max"}
 
 

@@ -8,12 +8,14 @@ import numpy as np
 import pytest
 import torch
 
+import agn_lite.fit as fit_module
 import agn_lite.train as train_module
 from agn_lite.checkpoint import load_model, read_checkpoint, save_checkpoint
 from agn_lite.errors import InputError
 from agn_lite.evaluate import evaluate_model
+from agn_lite.fit import epoch_indices
 from agn_lite.models import build_model
-from agn_lite.train import TrainConfig, epoch_indices, train
+from agn_lite.train import TrainConfig, train
 
 TINY = dict(epochs=2, batches_per_epoch=2, batch_size=2, test_fraction=0.2, val_fraction=0.2)
 
@@ -65,7 +67,7 @@ def test_an_interrupted_run_resumes_exactly(tiny_dataset, tmp_path, monkeypatch)
             raise KeyboardInterrupt  # Ctrl-C during the second epoch's validation
         return evaluate_model(model, dataset)
 
-    monkeypatch.setattr(train_module, "evaluate_model", interrupt_in_epoch_2)
+    monkeypatch.setattr(fit_module, "evaluate_model", interrupt_in_epoch_2)
     with pytest.raises(KeyboardInterrupt):
         train(config, tmp_path / "resumed", progress=False)
     monkeypatch.undo()
