@@ -1,29 +1,13 @@
-"""Grasps and grasp rectangles: the two faces of one idea (introduced in notebook 01).
+"""Grasps and grasp rectangles: one grasp, as a centre-angle-opening or as 4 corners (notebook 01).
 
-A parallel-jaw grasp seen from above is a point, an angle and an opening. The
-image-space grasp of the paper is g~ = {(u, v), theta~, w~, q~}; here:
+:class:`Grasp` is the paper's image-space grasp: centre ``(x, y)`` and opening ``width``
+and jaw ``length`` in pixels, ``angle`` in radians, optional ``quality``.
+:class:`GraspRectangle` is the same grasp as the 4 corners the Cornell files store.
 
-* :class:`Grasp` -- centre ``(x, y)`` in pixels, ``angle`` in radians, ``width``
-  (the gripper opening, in pixels), ``length`` (the jaw size, in pixels) and an
-  optional ``quality``.
-* :class:`GraspRectangle` -- the same grasp as the 4 corners that the Cornell
-  Grasping Dataset stores.
-
-Conventions (the ones students get wrong):
-
-* Pixel coordinates are ``(x, y)`` with x to the right and **y down**.
-* Corners are ordered p0, p1, p2, p3. The edge **p0 -> p1 is the gripper opening
-  direction**: ``|p0 p1| = width`` and ``|p1 p2| = length`` (the jaw). The real files
-  list p0 top-left, p1 top-right, p2 bottom-right for a horizontal grasp: clockwise
-  on screen, i.e. counter-clockwise in a y-up frame, which is what Cornell's readme
-  calls "counter-clockwise".
-* ``angle = atan2(-dy, dx)`` of the edge p0 -> p1: counter-clockwise **as seen on
-  screen** (the minus undoes y pointing down), as in GG-CNN. It is wrapped into
-  [-pi/2, pi/2) because a parallel gripper turned by pi is the same grasp.
-
-The file readers/writers for Cornell (``pcdXXXXcpos.txt``) and Jacquard
-(``*_grasps.txt``) label files live here too, because they are nothing but these
-two classes written as text.
+Conventions: x right, **y down**; the edge p0 -> p1 is the gripper opening
+(``|p0 p1| = width``, ``|p1 p2| = length``); ``angle = atan2(-dy, dx)`` of that edge,
+counter-clockwise on screen as in GG-CNN, wrapped into [-pi/2, pi/2) because a grasp
+turned by pi is the same grasp. The Cornell and Jacquard label readers live here too.
 """
 
 from __future__ import annotations
@@ -31,7 +15,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,8 +24,7 @@ import shapely.geometry
 from .checks import input_file
 from .errors import InputError
 
-#: No camera image is a million pixels wide: larger coordinates are corrupt labels (and
-#: overflow the geometry: the area of a 1e308-pixel rectangle is infinite).
+#: Larger coordinates are corrupt labels (no camera image is a million pixels wide).
 MAX_COORDINATE = 1e6
 
 
@@ -52,12 +35,10 @@ def wrap_angle(angle):
 
 @dataclass
 class Grasp:
-    """A grasp in image space: centre, angle, opening width, jaw length, quality.
+    """A grasp in image space; ``angle`` is wrapped into [-pi/2, pi/2) on construction.
 
-    ``angle`` is normalised to [-pi/2, pi/2) on construction. ``length`` is the jaw
-    size; a network predicts no jaw size, so :func:`agn_lite.maps.detect_grasps`
-    sets it to ``width / 2`` by default, as the GG-CNN evaluation does.
-    Introduced in notebook 01.
+    A network predicts no jaw size: :func:`agn_lite.maps.detect_grasps` sets
+    ``length = width / 2``, as the GG-CNN evaluation does.
     """
 
     x: float
@@ -68,7 +49,7 @@ class Grasp:
     quality: float | None = None
 
     def __post_init__(self):
-        # Checked here, so a NaN or a negative width fails where it is made, not later inside shapely.
+        # A NaN or a negative width fails here, where it is made, not later inside shapely.
         for name in ("x", "y", "angle", "width", "length", "quality"):
             value = getattr(self, name)
             if name == "quality" and value is None:
@@ -87,26 +68,16 @@ class Grasp:
 
     @property
     def center(self) -> np.ndarray:
-        """The centre as an ``(x, y)`` array."""
         return np.array([self.x, self.y], dtype=float)
 
     def to_rectangle(self) -> GraspRectangle:
-        """The 4 corners of this grasp, ordered as in the Cornell files (p0 -> p1 = opening)."""
+        """The 4 corners, in the Cornell order (p0 -> p1 = opening)."""
         c, s = math.cos(self.angle), math.sin(self.angle)
         opening = np.array([c, -s]) * self.width / 2  # screen y points down, hence -sin
-        jaw = np.array([s, c]) * self.length / 2  # opening turned by 90 deg (clockwise on screen)
+        jaw = np.array([s, c]) * self.length / 2  # the opening turned by 90 deg
         centre = self.center
         corners = [centre - opening - jaw, centre + opening - jaw, centre + opening + jaw, centre - opening + jaw]
         return GraspRectangle(np.array(corners), _in_order=True)
-
-
-_NEXT = [1, 2, 3, 0]  # the corner after each corner
-
-
-def _area(corners: np.ndarray) -> float:
-    """Area of the quadrilateral ``corners`` (the shoelace formula)."""
-    x, y = corners[:, 0], corners[:, 1]
-    return float(abs(np.dot(x, y[_NEXT]) - np.dot(y, x[_NEXT])) / 2)
 
 
 def _corner_problem(corners: np.ndarray, check_order: bool = True) -> str | None:
@@ -115,16 +86,13 @@ def _corner_problem(corners: np.ndarray, check_order: bool = True) -> str | None
         return "non-finite corners"
     if np.abs(corners).max() > MAX_COORDINATE:
         return f"corners beyond {MAX_COORDINATE:g} px"
-    if not check_order:
-        return None
-    # Going around a convex quadrilateral, every corner turns the same way: the cross
-    # products of consecutive edges share one sign. Crossing edges (corners listed out
-    # of order) mix the signs.
-    edges = corners[_NEXT] - corners  # (indexing, not np.roll: this runs for every rectangle of every crop)
-    following = edges[_NEXT]
-    turns = edges[:, 0] * following[:, 1] - edges[:, 1] * following[:, 0]
-    if (turns > 0).any() and (turns < 0).any():
-        return "corners out of order"
+    if check_order:
+        # In order around a convex quadrilateral exactly when the polygon fills its convex hull
+        # (crossing edges or a dent leave part of the hull out); the tolerance absorbs rounding.
+        polygon = shapely.geometry.Polygon(corners)
+        hull = polygon.convex_hull.area
+        if hull - polygon.area > 1e-9 * hull:
+            return "corners out of order"
     return None
 
 
@@ -134,18 +102,15 @@ def describe_dropped(dropped: Counter) -> str:
 
 
 class GraspRectangle:
-    """A grasp as 4 corners, a (4, 2) float array of ``(x, y)`` pixel coordinates.
+    """A grasp as 4 corners: a (4, 2) float array of ``(x, y)`` pixels, p0 -> p1 the opening.
 
-    The edge p0 -> p1 is the gripper opening (see the module docstring). Corners are
-    kept exactly as given (hand-labelled Cornell rectangles are not perfectly
-    rectangular); ``center`` is their mean. They must be finite and go around a convex
-    quadrilateral, in either direction; otherwise :class:`~agn_lite.errors.InputError`.
-    Introduced in notebook 01.
+    Corners are kept as given (hand-labelled rectangles are not quite rectangular);
+    ``center`` is their mean. They must be finite and go around a convex quadrilateral
+    in either direction, otherwise :class:`~agn_lite.errors.InputError`.
     """
 
     def __init__(self, corners, _in_order: bool = False):
-        # _in_order: the corners come from a valid rectangle or grasp by a map that keeps their order
-        # (an affine transform), so only finiteness needs checking (this runs for every label of every crop).
+        # _in_order: made by a map that keeps the order (an affine transform), so only finiteness is checked.
         try:
             corners = np.asarray(corners, dtype=float)
         except (TypeError, ValueError):
@@ -185,7 +150,7 @@ class GraspRectangle:
 
     @property
     def area(self) -> float:
-        return _area(self.corners)
+        return self.polygon().area
 
     def to_grasp(self, quality: float | None = None) -> Grasp:
         x, y = self.center
@@ -200,13 +165,9 @@ class GraspRectangle:
         return GraspRectangle(self.corners @ matrix[:, :2].T + matrix[:, 2], _in_order=True)
 
     def scaled_width(self, factor: float) -> GraspRectangle:
-        """The same rectangle with its opening scaled by ``factor`` about the centre, jaw unchanged."""
-        g = self.to_grasp()
-        g.width *= factor
-        return g.to_rectangle()
-
-
-# --- label files ----------------------------------------------------------------------
+        """The same grasp with its opening scaled by ``factor`` about the centre, jaw unchanged."""
+        grasp = self.to_grasp()
+        return replace(grasp, width=grasp.width * factor).to_rectangle()
 
 
 def as_rectangle(item) -> GraspRectangle:
@@ -215,11 +176,10 @@ def as_rectangle(item) -> GraspRectangle:
 
 
 def polygon_mask(corners, shape) -> np.ndarray:
-    """Boolean mask of the pixels of ``shape`` whose centre lies inside a convex polygon.
+    """Boolean mask of the pixels of ``shape`` whose centre ``(x, y) = (col, row)`` lies in a convex polygon.
 
-    Pixel ``(row, col)`` has its centre at ``(x, y) = (col, row)``. A centre is inside
-    when it is on the inner side of every edge (cross products of one sign), so either
-    corner orientation works; centres exactly on an edge count as inside.
+    A centre on an edge counts as inside; either corner orientation works. (``cv2.fillPoly``
+    also fills pixels the edges only graze: ~5% more pixels on Cornell rectangles.)
     """
     corners = np.asarray(corners, dtype=float)
     mask = np.zeros(shape[:2], bool)
@@ -227,13 +187,17 @@ def polygon_mask(corners, shape) -> np.ndarray:
     x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 1, (shape[1], shape[0]))
     if x0 >= x1 or y0 >= y1:
         return mask
-    ys, xs = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]  # broadcast to the box's grid
-    edges = corners[[1, 2, 3, 0]] - corners
+    ys, xs = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]  # the bounding box's grid
+    edges = np.roll(corners, -1, axis=0) - corners
+    # Inside: on the same side of every edge (cross products of one sign).
     cross = edges[:, 0, None, None] * (ys - corners[:, 1, None, None]) - edges[:, 1, None, None] * (
         xs - corners[:, 0, None, None]
     )
     mask[y0:y1, x0:x1] = (cross >= 0).all(axis=0) | (cross <= 0).all(axis=0)
     return mask
+
+
+# --- label files ----------------------------------------------------------------------
 
 
 def _parse_number_lines(path: Path, separator: str | None, n_fields: int) -> list[tuple[int, list[float]]]:
@@ -262,14 +226,10 @@ def _parse_number_lines(path: Path, separator: str | None, n_fields: int) -> lis
 def load_cornell_rectangles(path, return_dropped: bool = False):
     """Read a Cornell ``pcdXXXXcpos.txt`` / ``cneg.txt`` file: 4 lines of ``x y`` per rectangle.
 
-    Unusable rectangles are dropped: non-finite corners (the real files contain
-    ``NaN NaN`` lines), corners beyond ``MAX_COORDINATE``, corners out of order and a
-    zero area. By default a warning names the file and the counts; with
-    ``return_dropped=True`` the function returns ``(rectangles, dropped)`` instead,
-    ``dropped`` a Counter of the reasons, and does not warn. An empty file is an image
-    without such rectangles.
-    A line count that is not a multiple of 4 or non-numeric text raises
-    :class:`~agn_lite.errors.InputError` naming the file and line. Introduced in notebook 01.
+    Unusable rectangles (non-finite corners, as in the real files' ``NaN NaN`` lines; corners
+    beyond ``MAX_COORDINATE`` or out of order; zero area) are dropped with a warning, or
+    returned as ``(rectangles, Counter of reasons)`` with ``return_dropped=True``. An empty
+    file has no rectangles; a line count not a multiple of 4 or a non-number is an InputError.
     """
     path = Path(path)
     rows = _parse_number_lines(path, None, 2)
@@ -280,11 +240,11 @@ def load_cornell_rectangles(path, return_dropped: bool = False):
         )
     rectangles, dropped = [], Counter()
     for corners in np.array([values for _, values in rows], dtype=float).reshape(-1, 4, 2):
-        problem = _corner_problem(corners) or ("zero area" if _area(corners) == 0 else None)
+        problem = _corner_problem(corners) or ("zero area" if shapely.geometry.Polygon(corners).area == 0 else None)
         if problem:
             dropped[problem] += 1
         else:
-            rectangles.append(GraspRectangle(corners))
+            rectangles.append(GraspRectangle(corners, _in_order=True))  # checked just above
     if return_dropped:
         return rectangles, dropped
     if dropped:
@@ -301,8 +261,7 @@ def save_cornell_rectangles(path, rectangles) -> None:
 def load_jacquard_grasps(path) -> list[GraspRectangle]:
     """Read a Jacquard ``*_grasps.txt`` file: lines ``x;y;theta(deg);opening;jaw``.
 
-    Jacquard measures theta clockwise on screen, the opposite of our convention, so
-    it is negated here: one convention inside the kit, whatever the dataset.
+    Jacquard's theta is clockwise on screen: negated here, so the kit keeps one convention.
     """
     path = Path(path)
     rectangles = []
