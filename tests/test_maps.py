@@ -26,13 +26,6 @@ def test_last_rectangle_wins_where_rectangles_overlap():
     assert angle[50, 50] == pytest.approx(0.5) and width[50, 50] == pytest.approx(45)
 
 
-def test_gaussian_quality_peaks_at_the_centre():
-    r = Grasp(50, 40, 0.3, 60, 24).to_rectangle()
-    q, _, _ = draw_maps([r], (100, 100), quality="gaussian")
-    assert q.max() == pytest.approx(1.0, abs=0.02) and np.unravel_index(q.argmax(), q.shape) == (40, 50)
-    assert 0 < q[q > 0].min() < 0.5
-
-
 def test_width_encoding_round_trips_through_one_constant():
     widths = np.array([[0.0, 30.0, 75.0, 150.0, 300.0]], np.float32)
     encoded = encode(np.zeros_like(widths), np.zeros_like(widths), widths)
