@@ -22,11 +22,10 @@ def evaluate_model(
 ) -> dict:
     """Rectangle-metric accuracy of ``model`` on every image of ``dataset`` (never augmented).
 
-    Returns a dict with ``n_images``, ``accuracy`` (``{"0.25": ...}`` per Jaccard
-    threshold, keys from :func:`~agn_lite.metrics.jaccard_key`), ``point_accuracy``
-    (centre within 20 px), ``mean_iou`` (per image, the
-    best IoU with a ground truth within the angle tolerance, averaged), ``loss`` and
-    ``images``: per image its id, the top prediction and, per threshold, whether it passed.
+    Returns ``n_images``, ``accuracy`` (``{"0.25": ...}``, keys from
+    :func:`~agn_lite.metrics.jaccard_key`), ``point_accuracy`` (centre within 20 px),
+    ``mean_iou`` (of each image's :func:`~agn_lite.metrics.best_iou`), ``loss`` and
+    ``images``: per image its id, top grasp, best IoU and pass/fail per threshold.
     """
     if dataset.augmentation is not None:
         raise ValueError("evaluation must not use an augmented dataset")
@@ -51,7 +50,7 @@ def evaluate_model(
                     else [round(v, 2) for v in (grasps[0].x, grasps[0].y, grasps[0].angle, grasps[0].width)],
                     "best_iou": best,
                     "correct": {key: best > j for key, j in keys.items()},
-                    "point_correct": point_correct(grasps, truth) if grasps else False,
+                    "point_correct": point_correct(grasps, truth),
                 }
             )
     n = len(images)
@@ -70,10 +69,8 @@ def evaluate_model(
 def label_ceiling(dataset: GraspDataset, jaccard: float = JACCARDS[0]) -> float:
     """The accuracy of a perfect network on ``dataset``: its own target maps, decoded as a network's output.
 
-    What no training can beat: a map holds one angle and width per pixel (overlapping
-    labels overwrite each other), decoding blurs and picks one peak, and the metric
-    gives the predicted rectangle a jaw of half its opening. ``reproduce`` reports it
-    for the test split (notebook 05).
+    What no training can beat: one angle and width per pixel (overlapping labels overwrite
+    each other), a blurred decoding, one peak, and a jaw of half the opening in the metric.
     """
     if dataset.target_stride != 1 or dataset.augmentation is not None:
         raise ValueError("the label ceiling needs full-resolution targets of an unaugmented dataset")

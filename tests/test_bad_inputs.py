@@ -559,7 +559,7 @@ def test_metric_edge_cases_follow_the_docstrings():
     truth = [Grasp(50, 50, 0.0, 40, 20).to_rectangle()]
     assert is_correct(None, truth) is False and not point_correct(None, truth)
     flat = GraspRectangle([[0, 0], [10, 0], [10, 0], [0, 0]])  # zero area: allowed, overlaps nothing
-    assert iou(flat, flat) == iou(flat, flat, method="raster") == 0.0
+    assert iou(flat, flat) == iou(flat, Grasp(5, 0, 0.0, 10, 4)) == 0.0
 
 
 def test_negative_predicted_widths_are_clipped_at_decode():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from agn_lite.grasp import Grasp, GraspRectangle
-from agn_lite.metrics import accuracy, angle_difference, iou, is_correct, match_table, point_accuracy, point_correct
+from agn_lite.metrics import angle_difference, best_iou, iou, is_correct, jaccard_key, match_table, point_correct
 
 
 def box(x0, y0, x1, y1):
@@ -20,11 +20,6 @@ def test_hand_computed_overlap():
     # Two 4x2 boxes overlapping in a 2x2 square: 4 / (8 + 8 - 4) = 1/3.
     assert iou(box(0, 0, 4, 2), box(2, 0, 6, 2)) == pytest.approx(1 / 3)
     assert iou(box(0, 0, 1, 1), box(2, 2, 3, 3)) == 0.0
-
-
-def test_raster_iou_counts_pixels():
-    # Pixel centres inside [0, 10) x [0, 10) and [5, 15) x [0, 10): 50 shared of 150.
-    assert iou(box(-0.5, -0.5, 9.5, 9.5), box(4.5, -0.5, 14.5, 9.5), method="raster") == pytest.approx(1 / 3)
 
 
 def test_square_rotated_90_degrees_overlaps_fully_but_fails_the_angle_test():
@@ -69,19 +64,24 @@ def test_top_k_is_correct_if_any_prediction_is():
     assert not is_correct([], gt) and not is_correct([Grasp(50, 50, 0, 40, 20)], [])
 
 
-def test_accuracy_per_threshold():
-    gts = [[box(0, 0, 10, 10)], [box(0, 0, 10, 10)]]
-    preds = [box(0, 0, 10, 10), box(0, 0, 10, 6)]  # IoU 1 and 0.6
-    assert accuracy(preds, gts, jaccards=(0.25, 0.5, 0.7)) == {0.25: 1.0, 0.5: 1.0, 0.7: 0.5}
-    with pytest.raises(ValueError):
-        accuracy(preds, gts[:1])
+def test_best_iou_is_the_metric_in_one_number():
+    gt = [box(0, 0, 10, 10), box(0, 0, 10, 2)]
+    assert best_iou(box(0, 0, 10, 6), gt) == pytest.approx(0.6)  # the better of IoU 0.6 and 1 / 3
+    assert best_iou([box(20, 20, 30, 30), box(0, 0, 10, 6)], gt) == pytest.approx(0.6)  # top-k: the best of them
+    for j in (0.25, 0.5, 0.6, 0.7):
+        assert is_correct(box(0, 0, 10, 6), gt, jaccard=j) == (0.6 > j)
+
+
+def test_threshold_keys_keep_two_decimals_and_never_merge():
+    assert [jaccard_key(j) for j in (0.25, 0.3, 0.45)] == ["0.25", "0.30", "0.45"]
+    assert jaccard_key(0.251) != jaccard_key(0.254)
 
 
 def test_point_metric_ignores_angle():
     gt = [Grasp(50, 50, 0.0, 40, 20).to_rectangle()]
     assert point_correct(Grasp(55, 50, math.pi / 2, 10, 5), gt, max_distance=5)
     assert not point_correct(Grasp(56, 50, 0, 40, 20), gt, max_distance=5)
-    assert point_accuracy([Grasp(50, 50, 1, 1, 1)], [gt]) == 1.0
+    assert not point_correct([], gt)
 
 
 def monte_carlo_iou(a, b, rng, n=400_000):
@@ -107,4 +107,3 @@ def test_iou_agrees_with_an_independent_monte_carlo_estimate():
         b = Grasp(*rng.uniform(40, 60, 2), rng.uniform(-1.6, 1.6), *rng.uniform(10, 40, 2)).to_rectangle()
         exact = iou(a, b)
         assert exact == pytest.approx(monte_carlo_iou(a, b, rng), abs=0.01)
-        assert iou(a, b, method="raster") == pytest.approx(exact, abs=0.08)  # pixel rounding on small boxes
