@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .metrics import STANDARD_KEY, jaccard_key
 from .over_seeds import runs_of, spread
-from .paper import JACCARDS, MS_PER_FRAME_GPU, TABLE_I
+from .paper import JACCARDS, TABLE_I, TABLE_II
 
 
 def _versus(a: list[float], b: list[float], lower_is_better: bool = False) -> str:
@@ -46,7 +47,7 @@ def paper_claims(results: dict, crop: str = "gt_centre") -> list[dict]:
     agn, fcn = runs_of(results["runs"], "agn"), runs_of(results["runs"], "fcn")
     rows = []
     for j, claimed in zip(JACCARDS, TABLE_I["AGN (paper)"]):
-        acc = [100 * r["accuracy"][crop]["accuracy"][f"{j:.2f}"] for r in agn]
+        acc = [100 * r["accuracy"][crop]["accuracy"][jaccard_key(j)] for r in agn]
         rows.append(
             {
                 "claim": f"AGN accuracy (%) at J > {j:.2f}",
@@ -55,8 +56,8 @@ def paper_claims(results: dict, crop: str = "gt_centre") -> list[dict]:
                 "verdict": _level(acc, claimed),
             }
         )
-    a = [100 * r["accuracy"][crop]["accuracy"]["0.25"] for r in agn]
-    b = [100 * r["accuracy"][crop]["accuracy"]["0.25"] for r in fcn]
+    a = [100 * r["accuracy"][crop]["accuracy"][STANDARD_KEY] for r in agn]
+    b = [100 * r["accuracy"][crop]["accuracy"][STANDARD_KEY] for r in fcn]
     rows.append(
         {
             "claim": "attention beats the gate-less FCN (J > 0.25)",
@@ -95,15 +96,15 @@ def paper_claims(results: dict, crop: str = "gt_centre") -> list[dict]:
             "verdict": _versus(a, b),
         }
     )
-    speed = results["speed"]
-    ms = speed["models"]["agn"]["end_to_end_ms"]
+    speed, fps = results["speed"], TABLE_II["AGN (paper)"][1]
+    ms, claimed_ms = speed["models"]["agn"]["end_to_end_ms"], 1000 / fps  # the paper's 22 ms is its 45.46 fps
     gpu = "cuda" in speed["device"].lower() or "gpu" in speed["device"].lower()
     rows.append(
         {
-            "claim": "22 ms per frame (45.5 fps) on a GPU",
-            "paper": f"{MS_PER_FRAME_GPU:g} ms",
+            "claim": f"{claimed_ms:.0f} ms per frame ({fps:.1f} fps) on a GPU",
+            "paper": f"{claimed_ms:.0f} ms",
             "kit": f"{ms:.1f} ms end-to-end, batch 1, 224 × 224, on {speed['device']}",
-            "verdict": ("reached" if ms <= MS_PER_FRAME_GPU else "not reached")
+            "verdict": ("reached" if ms <= claimed_ms else "not reached")
             if gpu
             else "not comparable (measured on a CPU; the paper timed a GPU)",
         }

@@ -1,8 +1,8 @@
 """Results over several runs (seeds, folds): the spread, summaries, and comparisons that call a gap inside it noise.
 
-Pure numpy (no torch), so lessons and reports can use it on recorded results. With 50
-test images one image is 2 points, and one seed can move an accuracy by 10 or more:
-one run is not a result (notebook 03, ``reproduce``, ``evaluate`` with several checkpoints).
+Pure numpy (no torch), so lessons and reports can use it on recorded results. One run
+is not a result: on a few dozen test images a seed moves an accuracy by many points
+(notebook 03, ``reproduce``, ``evaluate`` with several checkpoints).
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
+from .metrics import STANDARD_KEY
 
 
 def spread(values) -> dict:
@@ -100,7 +101,9 @@ def runs_of(runs: dict, model: str) -> list[dict]:
     return [r for name, r in runs.items() if name.rsplit("_seed", 1)[0] == model]
 
 
-def per_seed(results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_centre", jaccard: str = "0.25") -> dict:
+def per_seed(
+    results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_centre", jaccard: str = STANDARD_KEY
+) -> dict:
     """Accuracy in % of every seed of each model in a ``reproduce`` results.json, at one crop and threshold.
 
     Returns ``{label: {seed: accuracy}}``, e.g. ``{"FCN": {0: 74.0, 1: 74.0, 2: 72.0}, ...}``,

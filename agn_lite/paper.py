@@ -26,4 +26,3 @@ TABLE_II = {
 }
 
 PARAMETERS = 7100  # "about 7.1k" learnable parameters
-MS_PER_FRAME_GPU = 22.0

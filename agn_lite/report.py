@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from . import paper
 from .data import CROPS
+from .metrics import STANDARD_KEY, jaccard_key
 from .over_seeds import RUN_LABELS
 
 #: How the report and its figures name the runs: it says which row is not the paper's method.
@@ -71,8 +72,8 @@ def markdown_report(results: dict) -> str:
         for model in summary:
             s = summary[model][crop]
             lines.append(
-                f"| {LABELS[model]} | measured, {note}, {s['0.25']['n']} seed(s) | "
-                + " | ".join(_cell(s[f"{j:.2f}"]) for j in cols)
+                f"| {LABELS[model]} | measured, {note}, {s[STANDARD_KEY]['n']} seed(s) | "
+                + " | ".join(_cell(s[jaccard_key(j)]) for j in cols)
                 + " |"
             )
     if results.get("label_ceiling"):
@@ -117,9 +118,9 @@ def markdown_report(results: dict) -> str:
         lines.append(
             f"| {name} | "
             + " | ".join(f"{x['inside']:.2f} / {x['elsewhere']:.2f} ({x['ratio']:.2f})" for x in g)
-            + f" | {100 * run['accuracy']['gt_centre']['accuracy']['0.25']:.1f}"
-            f" | {100 * run['gates_mean']['accuracy']['0.25']:.1f}"
-            f" | {100 * run['gates_ones']['accuracy']['0.25']:.1f} |"
+            + f" | {100 * run['accuracy']['gt_centre']['accuracy'][STANDARD_KEY]:.1f}"
+            f" | {100 * run['gates_mean']['accuracy'][STANDARD_KEY]:.1f}"
+            f" | {100 * run['gates_ones']['accuracy'][STANDARD_KEY]:.1f} |"
         )
     speed, tspeed = results["speed"], results["training_speed"]
     lines += [
@@ -136,7 +137,7 @@ def markdown_report(results: dict) -> str:
     for method, (acc, fps) in paper.TABLE_II.items():
         lines.append(f"| {method} | paper | {_pct(acc)} | {fps if fps is not None else '–'} | | | | |")
     for model in ("fcn", "agn", "ggcnn"):
-        s, acc = speed["models"][model], summary[model]["gt_centre"]["0.25"]["mean"]
+        s, acc = speed["models"][model], summary[model]["gt_centre"][STANDARD_KEY]["mean"]
         lines.append(
             f"| {LABELS[model]} | measured | {acc:.1f} | {1000 / s['end_to_end_ms']:.1f} | {s['params']} "
             f"| {s['forward_ms']:.2f} | {s['post_ms']:.2f} | {s['end_to_end_ms']:.2f} |"
@@ -155,8 +156,8 @@ def markdown_report(results: dict) -> str:
         acc = run["accuracy"]
         lines.append(
             f"| {name} | "
-            + " | ".join(f"{100 * acc['gt_centre']['accuracy'][f'{j:.2f}']:.1f}" for j in cols)
-            + f" | {100 * acc['image_centre']['accuracy']['0.25']:.1f} |"
+            + " | ".join(f"{100 * acc['gt_centre']['accuracy'][jaccard_key(j)]:.1f}" for j in cols)
+            + f" | {100 * acc['image_centre']['accuracy'][STANDARD_KEY]:.1f} |"
         )
     lines += [
         "",
