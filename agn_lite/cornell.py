@@ -169,10 +169,9 @@ def find_cornell_samples(root, warn_missing: bool = True) -> list[CornellSample]
     """Find every ``pcdXXXXcpos.txt`` under ``root`` (any depth), sorted by id.
 
     Each label file is paired with the ``pcdXXXXr.png`` beside it (and ``d.tiff`` /
-    ``cneg.txt`` when present). A label file without its RGB image is skipped with a
-    warning naming it: one broken sample should not stop a whole training run.
-    Hidden folders (``.name``) are not searched. A missing folder, one without any
-    sample, or one holding an id twice raises :class:`~agn_lite.errors.InputError`. Introduced in notebook 01.
+    ``cneg.txt`` when present); one without its RGB image is skipped with a warning.
+    Hidden folders are not searched. A missing folder, one without samples, or an id
+    found twice is an :class:`~agn_lite.errors.InputError`.
     """
     root = Path(root)
     if not root.is_dir():

@@ -63,9 +63,8 @@ def grasps_from_output(output: np.ndarray, n: int = 1, **peak_options) -> list[G
 class GraspDetector:
     """A trained network ready for new images: ``detector(rgb, depth)`` -> best grasps.
 
-    The full frame goes through the network (it is fully convolutional), padded by
-    edge replication up to a multiple of the network's stride and cropped back, so
-    any image size works. Introduced in notebook 03; used by ``python -m agn_lite predict``.
+    The full frame goes through the (fully convolutional) network, edge-padded to a
+    multiple of its stride and cropped back, so any image size works (``predict``).
     """
 
     def __init__(self, model: torch.nn.Module, input: str = "rgb"):
