@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .metrics import STANDARD_KEY, jaccard_key
-from .over_seeds import runs_of, spread
+from .over_seeds import beyond_spread, runs_of, spread
 from .paper import JACCARDS, TABLE_I, TABLE_II
 
 
@@ -21,11 +21,9 @@ def _versus(a: list[float], b: list[float], lower_is_better: bool = False) -> st
         return "too few runs for a verdict"
     if lower_is_better:
         a, b = [-v for v in a], [-v for v in b]
-    if min(a) > max(b):
-        return "supported (every seed)"
-    if min(b) > max(a):
-        return "contradicted (every seed)"
-    return "within the spread"
+    return {1: "supported (every seed)", -1: "contradicted (every seed)", 0: "within the spread"}[
+        beyond_spread(spread(a), spread(b))
+    ]
 
 
 def _level(values: list[float], claimed: float) -> str:

@@ -86,7 +86,7 @@ def best_iou(pred, ground_truths, angle_tol_deg: float = ANGLE_TOLERANCE_DEG) ->
     return best
 
 
-def is_correct(pred, ground_truths, jaccard: float = 0.25, angle_tol_deg: float = ANGLE_TOLERANCE_DEG) -> bool:
+def is_correct(pred, ground_truths, jaccard: float = JACCARDS[0], angle_tol_deg: float = ANGLE_TOLERANCE_DEG) -> bool:
     """The rectangle metric for one image; ``pred`` a grasp or a top-k list (correct if any is).
 
     No prediction, or no ground truth, is incorrect.

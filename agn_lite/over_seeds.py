@@ -66,6 +66,11 @@ def summarise_by_kind(summaries: list[dict]) -> list[dict]:
     ]
 
 
+def beyond_spread(a: dict, b: dict) -> int:
+    """The evidence rule on two :func:`spread` results: 1 (every run of ``a`` beats every run of ``b``), -1, or 0."""
+    return 1 if a["min"] > b["max"] else -1 if b["min"] > a["max"] else 0
+
+
 def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
     """One sentence comparing two :func:`summarise_runs` summaries at each threshold, honestly.
 
@@ -79,15 +84,15 @@ def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
             f"{name_a} vs {name_b}: no verdict from {n} run(s) a side; a spread needs at least 2 runs "
             "of each (3 are better: seeds or folds)."
         )
+    verdicts = {
+        1: f"{name_a} better, beyond the spread",
+        -1: f"{name_b} better, beyond the spread",
+        0: "within the spread (no evidence either way)",
+    }
     parts = []
     for j in a:
         sa, sb = a[j], b[j]
-        if sa["min"] > sb["max"]:
-            verdict = f"{name_a} better, beyond the spread"
-        elif sb["min"] > sa["max"]:
-            verdict = f"{name_b} better, beyond the spread"
-        else:
-            verdict = "within the spread (no evidence either way)"
+        verdict = verdicts[beyond_spread(sa, sb)]
         parts.append(f"J {j}: {sa['mean']:.1f} vs {sb['mean']:.1f}, {verdict}")
     return f"{name_a} vs {name_b} over {n} run(s) each — " + "; ".join(parts) + "."
 
