@@ -1,8 +1,10 @@
 import math
 import warnings
 
+import cv2
 import numpy as np
 import pytest
+import shapely
 
 from agn_lite.errors import InputError
 from agn_lite.grasp import (
@@ -10,6 +12,7 @@ from agn_lite.grasp import (
     GraspRectangle,
     load_cornell_rectangles,
     load_jacquard_grasps,
+    polygon_mask,
     save_cornell_rectangles,
     wrap_angle,
 )
@@ -58,6 +61,27 @@ def test_rectangle_rotated_by_pi_is_the_same_grasp():
 def test_rectangle_needs_four_corners():
     with pytest.raises(ValueError, match="4 corners"):
         GraspRectangle(np.zeros((3, 2)))
+
+
+def test_corners_must_go_around_a_convex_quadrilateral():
+    with pytest.raises(InputError, match="out of order"):
+        GraspRectangle([[0, 0], [10, 10], [10, 0], [0, 10]])  # crossing edges (a bow tie)
+    with pytest.raises(InputError, match="out of order"):
+        GraspRectangle([[0, 0], [10, 0], [5, 2], [5, 10]])  # a dent
+    assert GraspRectangle([[0, 0], [0, 10], [10, 10], [10, 0]]).area == 100  # either direction
+    assert GraspRectangle([[0, 0], [10, 0], [10, 0], [0, 0]]).area == 0  # no area: allowed here
+
+
+def test_polygon_mask_is_the_pixel_centres_inside_or_on_the_edge():
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        r = Grasp(*rng.uniform(0, 64, 2), rng.uniform(-1.6, 1.6), *rng.uniform(1, 40, 2)).to_rectangle()
+        ys, xs = np.mgrid[0:64, 0:64]
+        np.testing.assert_array_equal(polygon_mask(r.corners, (64, 64)), shapely.intersects_xy(r.polygon(), xs, ys))
+    # Why not cv2.fillPoly: it also fills pixels an edge only grazes.
+    r = Grasp(10, 10, 0.3, 11, 7).to_rectangle()
+    filled = cv2.fillPoly(np.zeros((20, 20), np.uint8), [np.round(r.corners).astype(np.int32)], 1)
+    assert filled.sum() > polygon_mask(r.corners, (20, 20)).sum()
 
 
 def write(tmp_path, name, text, newline="\r\n"):
