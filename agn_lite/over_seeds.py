@@ -1,8 +1,8 @@
 """Results over several runs (seeds, folds): the spread, summaries, and comparisons that call a gap inside it noise.
 
-Pure numpy (no torch), so lessons and reports can use it on recorded results. With 50
-test images one image is 2 points, and one seed can move an accuracy by 10 or more:
-one run is not a result (notebook 03, ``reproduce``, ``evaluate`` with several checkpoints).
+Pure numpy (no torch), so lessons and reports can use it on recorded results. One run
+is not a result: on a few dozen test images a seed moves an accuracy by many points
+(notebook 03, ``reproduce``, ``evaluate`` with several checkpoints).
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
+from .metrics import STANDARD_KEY
 
 
 def spread(values) -> dict:
@@ -65,6 +66,11 @@ def summarise_by_kind(summaries: list[dict]) -> list[dict]:
     ]
 
 
+def beyond_spread(a: dict, b: dict) -> int:
+    """The evidence rule on two :func:`spread` results: 1 (every run of ``a`` beats every run of ``b``), -1, or 0."""
+    return 1 if a["min"] > b["max"] else -1 if b["min"] > a["max"] else 0
+
+
 def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
     """One sentence comparing two :func:`summarise_runs` summaries at each threshold, honestly.
 
@@ -78,15 +84,15 @@ def compare_runs(name_a: str, a: dict, name_b: str, b: dict) -> str:
             f"{name_a} vs {name_b}: no verdict from {n} run(s) a side; a spread needs at least 2 runs "
             "of each (3 are better: seeds or folds)."
         )
+    verdicts = {
+        1: f"{name_a} better, beyond the spread",
+        -1: f"{name_b} better, beyond the spread",
+        0: "within the spread (no evidence either way)",
+    }
     parts = []
     for j in a:
         sa, sb = a[j], b[j]
-        if sa["min"] > sb["max"]:
-            verdict = f"{name_a} better, beyond the spread"
-        elif sb["min"] > sa["max"]:
-            verdict = f"{name_b} better, beyond the spread"
-        else:
-            verdict = "within the spread (no evidence either way)"
+        verdict = verdicts[beyond_spread(sa, sb)]
         parts.append(f"J {j}: {sa['mean']:.1f} vs {sb['mean']:.1f}, {verdict}")
     return f"{name_a} vs {name_b} over {n} run(s) each — " + "; ".join(parts) + "."
 
@@ -100,7 +106,9 @@ def runs_of(runs: dict, model: str) -> list[dict]:
     return [r for name, r in runs.items() if name.rsplit("_seed", 1)[0] == model]
 
 
-def per_seed(results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_centre", jaccard: str = "0.25") -> dict:
+def per_seed(
+    results: dict, models=("fcn", "agn", "agn+att"), crop: str = "gt_centre", jaccard: str = STANDARD_KEY
+) -> dict:
     """Accuracy in % of every seed of each model in a ``reproduce`` results.json, at one crop and threshold.
 
     Returns ``{label: {seed: accuracy}}``, e.g. ``{"FCN": {0: 74.0, 1: 74.0, 2: 72.0}, ...}``,
