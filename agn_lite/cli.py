@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -266,7 +267,7 @@ def _predict(args):
         {
             "x": g.x,
             "y": g.y,
-            "angle_deg": round(g.angle * 180 / 3.141592653589793, 2),
+            "angle_deg": round(math.degrees(g.angle), 2),
             "width": g.width,
             "length": g.length,
             "quality": g.quality,

@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 from .data import GraspDataset
 from .evaluate import evaluate_model
 from .loss import attention_loss, grasp_loss
+from .metrics import STANDARD_KEY
 
 
 def fit(
@@ -50,7 +51,7 @@ def fit(
                 "epoch": epoch + 1,
                 "train_loss": float(np.mean(losses)),
                 "val_loss": result["loss"],
-                "val_accuracy": result["accuracy"]["0.25"],
+                "val_accuracy": result["accuracy"][STANDARD_KEY],
                 "val_iou": result["mean_iou"],
             }
             if save is not None:
