@@ -1,5 +1,6 @@
 """Shared fixtures. Real Cornell samples are read from ../shared (never copied here)."""
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -21,13 +22,38 @@ def cornell_dir() -> Path:
     return CORNELL_SAMPLE
 
 
-@pytest.fixture
-def tiny_dataset(tmp_path) -> Path:
-    """Twelve painted 640x480 samples: enough to split, train a few steps and evaluate."""
-    folder = tmp_path / "tiny"
+def folder_state(folder: Path) -> dict:
+    """Every path under ``folder`` with its size and modification time: a write, a new or a removed file shows."""
+    return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime_ns) for p in sorted(folder.rglob("*"))}
+
+
+@pytest.fixture(scope="session")
+def shared_tiny_dataset(tmp_path_factory) -> Path:
+    """Twelve painted 640x480 samples, written once per run (see ``tiny_dataset``)."""
+    folder = tmp_path_factory.mktemp("shared") / "tiny"
     folder.mkdir()
     rng = np.random.default_rng(0)
     for i in range(12):
         x, y = rng.uniform(250, 390), rng.uniform(190, 290)
         write_sample(folder, f"{100 + i:04d}", [Grasp(x, y, rng.uniform(-1.5, 1.5), 50, 25)])
     return folder
+
+
+@pytest.fixture
+def tiny_dataset(shared_tiny_dataset) -> Path:
+    """Twelve painted 640x480 samples: enough to split, train a few steps and evaluate.
+
+    One folder for the whole run, so read it only: a test that writes into it, deletes
+    from it or corrupts a file takes ``tiny_dataset_copy``. A test that changes it
+    anyway fails here, after it ran, rather than some later test that reads it.
+    """
+    before = folder_state(shared_tiny_dataset)
+    yield shared_tiny_dataset
+    changed = folder_state(shared_tiny_dataset) != before
+    assert not changed, "this test changed the shared tiny_dataset: give it tiny_dataset_copy instead"
+
+
+@pytest.fixture
+def tiny_dataset_copy(shared_tiny_dataset, tmp_path) -> Path:
+    """A copy of ``tiny_dataset`` of this test's own, in ``tmp_path / "tiny"``, to change at will."""
+    return Path(shutil.copytree(shared_tiny_dataset, tmp_path / "tiny"))

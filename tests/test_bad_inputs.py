@@ -504,7 +504,7 @@ def test_an_unwritable_out_is_refused_before_any_work(tiny_dataset, tmp_path, mo
     ):
         code, _, err = cli(capsys, *argv)
         assert code == 2 and "cannot write in" in err and "Permission denied" in err, err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny"]
+    assert list(tmp_path.iterdir()) == []  # nothing written
 
 
 @pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root writes into read-only folders")
@@ -523,14 +523,14 @@ def test_a_read_only_out_folder_is_refused(tiny_dataset, tmp_path, capsys):
 # --- warnings and what is accepted -----------------------------------------------------------
 
 
-def test_dropped_rectangles_are_one_warning_per_run_naming_the_files(tiny_dataset, tmp_path, capsys):
-    train_split, val_split, _ = TrainConfig(data=str(tiny_dataset), **API_TINY).splits()
+def test_dropped_rectangles_are_one_warning_per_run_naming_the_files(tiny_dataset_copy, tmp_path, capsys):
+    train_split, val_split, _ = TrainConfig(data=str(tiny_dataset_copy), **API_TINY).splits()
     files = [s.positives for s in (train_split[:2] + val_split[:1])]  # the training and validation sets
     rectangles = ["NaN NaN\n1 1\n2 2\n3 3\n", "1e308 0\n9 0\n9 9\n0 9\n", "0 0\n9 9\n9 0\n0 9\n"]
     for path, rectangle in zip(files, rectangles):  # non-finite, out of range, out of order
         with open(path, "a") as f:
             f.write(rectangle)
-    code, _, err = cli(capsys, "train", "--data", tiny_dataset, *TINY, "--out", tmp_path / "run")
+    code, _, err = cli(capsys, "train", "--data", tiny_dataset_copy, *TINY, "--out", tmp_path / "run")
     warnings_ = [line for line in err.splitlines() if line.startswith("warning:")]
     assert code == 0 and len(warnings_) == 1 and "py:" not in err  # no Python source location
     assert "dropped 3 rectangle(s)" in warnings_[0] and all(path.name in warnings_[0] for path in files)

@@ -91,18 +91,18 @@ def test_the_page_and_the_readers_say_the_same(world, name, needles):
 
 
 @pytest.mark.parametrize("command", ["evaluate", "train"])
-def test_a_data_folder_with_a_pixel_bomb_is_refused_in_one_line(world, tiny_dataset, tmp_path, capfd, command):
-    (tiny_dataset / "pcd0100r.png").write_bytes((world / "bomb.png").read_bytes())
-    before = snapshot(tiny_dataset)
+def test_a_data_folder_with_a_pixel_bomb_is_refused_in_one_line(world, tiny_dataset_copy, tmp_path, capfd, command):
+    (tiny_dataset_copy / "pcd0100r.png").write_bytes((world / "bomb.png").read_bytes())
+    before = snapshot(tiny_dataset_copy)
     argv = (
         ["evaluate", "--checkpoint", str(world / "fcn.pt"), "--subset", "all"]
         if command == "evaluate"
         else ["train", "--model", "fcn", "--epochs", "1", "--batches-per-epoch", "1", "--out", str(tmp_path / "r")]
     )
-    code = main([*argv, "--data", str(tiny_dataset)])
+    code = main([*argv, "--data", str(tiny_dataset_copy)])
     err = capfd.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "pcd0100r.png' is 30000 x 30000 px" in err[0], err
-    assert snapshot(tiny_dataset) == before and not (tmp_path / "r" / "last.pt").exists()
+    assert snapshot(tiny_dataset_copy) == before and not (tmp_path / "r" / "last.pt").exists()
 
 
 def test_a_large_photo_is_shrunk_first_and_says_so(world, tmp_path, capsys):
@@ -118,18 +118,18 @@ def test_a_large_photo_is_shrunk_first_and_says_so(world, tmp_path, capsys):
     assert all(0 <= g["x"] <= 8000 and 0 <= g["y"] <= 6000 for g in result["grasps"])  # the original's pixels
 
 
-def test_hidden_folders_are_not_searched(tiny_dataset):
-    shutil.copytree(tiny_dataset, tiny_dataset / ".leftover-copy")
-    shutil.copytree(tiny_dataset / ".leftover-copy", tiny_dataset / "sub" / ".ipynb_checkpoints")
-    assert [s.id for s in find_cornell_samples(tiny_dataset)] == [f"{100 + i:04d}" for i in range(12)]
+def test_hidden_folders_are_not_searched(tiny_dataset_copy):
+    shutil.copytree(tiny_dataset_copy, tiny_dataset_copy / ".leftover-copy")
+    shutil.copytree(tiny_dataset_copy / ".leftover-copy", tiny_dataset_copy / "sub" / ".ipynb_checkpoints")
+    assert [s.id for s in find_cornell_samples(tiny_dataset_copy)] == [f"{100 + i:04d}" for i in range(12)]
 
 
-def test_a_sample_id_twice_is_refused_naming_both_files(tiny_dataset, tmp_path, capfd):
-    (tiny_dataset / "copy").mkdir()
+def test_a_sample_id_twice_is_refused_naming_both_files(tiny_dataset_copy, tmp_path, capfd):
+    (tiny_dataset_copy / "copy").mkdir()
     for name in ("pcd0105r.png", "pcd0105cpos.txt"):
-        shutil.copy(tiny_dataset / name, tiny_dataset / "copy" / name)
-    code = main(["train", "--data", str(tiny_dataset), "--model", "fcn", "--out", str(tmp_path / "r")])
+        shutil.copy(tiny_dataset_copy / name, tiny_dataset_copy / "copy" / name)
+    code = main(["train", "--data", str(tiny_dataset_copy), "--model", "fcn", "--out", str(tmp_path / "r")])
     err = capfd.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
     assert "sample id 0105 appears twice" in err[0] and "copy/pcd0105cpos.txt" in err[0]
-    assert f"'{tiny_dataset / 'pcd0105cpos.txt'}'" in err[0]
+    assert f"'{tiny_dataset_copy / 'pcd0105cpos.txt'}'" in err[0]

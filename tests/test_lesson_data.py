@@ -20,11 +20,13 @@ from .samples import write_sample
 CONFIG = {"seed": 0, "split": "image", "test_fraction": 0.1, "val_fraction": 0.1, "max_images": None}
 
 
-@pytest.fixture
-def folder(tmp_path):
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    """Twenty painted samples, shared by this module's tests: they only read it."""
+    folder = tmp_path_factory.mktemp("lesson-data")
     for i in range(20):
-        write_sample(tmp_path, f"{100 + i:04d}", [Grasp(300 + 2 * i, 240, 0.1 * i, 50, 25)])
-    return tmp_path
+        write_sample(folder, f"{100 + i:04d}", [Grasp(300 + 2 * i, 240, 0.1 * i, 50, 25)])
+    return folder
 
 
 def test_held_out_dataset(folder):

@@ -210,17 +210,17 @@ def test_a_replacement_killed_before_its_first_checkpoint_is_undone_by_the_next_
 # --- 3. runs mean the same from any working folder -------------------------------------------
 
 
-def test_a_run_is_evaluated_on_its_own_data_from_any_folder(tiny_dataset, tmp_path, monkeypatch, capsys):
+def test_a_run_is_evaluated_on_its_own_data_from_any_folder(tiny_dataset_copy, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert cli(capsys, "train", "--data", "tiny", *TINY, "--out", "run")[0] == 0  # --data relative
-    assert read_checkpoint(tmp_path / "run" / "best.pt")["config"]["data"] == str(tiny_dataset)  # stored absolute
+    assert read_checkpoint(tmp_path / "run" / "best.pt")["config"]["data"] == str(tiny_dataset_copy)  # stored absolute
     (tmp_path / "notebooks").mkdir()
     monkeypatch.chdir(tmp_path / "notebooks")
     code, out, _ = cli(capsys, "evaluate", "--checkpoint", "../run/best.pt", "--json")
     result = json.loads(out)
     assert code == 0 and result["subset"] == "test" and result["n_images"] == 2  # its 2 test images, not all 12
     assert "test split of the checkpoint's run" in result["split"]
-    os.rename(tiny_dataset, tmp_path / "moved")
+    os.rename(tiny_dataset_copy, tmp_path / "moved")
     before = snapshot(tmp_path)
     one_error_line(*cli(capsys, "evaluate", "--checkpoint", "../run/best.pt")[::2], "tiny", "not found", "--data")
     assert snapshot(tmp_path) == before
