@@ -3,6 +3,7 @@
 import pytest
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 from agn_lite.data import INPUT_CHANNELS
 from agn_lite.errors import InputError
@@ -43,17 +44,45 @@ def test_ggcnn_odd_sizes():
             assert model(torch.randn(1, 1, h, w)).shape == (1, 4, h, w)
 
 
+def _count_from_shapes(model):
+    """Learnable parameters worked out from each layer's declared shape, not from its tensors."""
+    total = 0
+    for m in model.modules():
+        if isinstance(m, nn.Conv2d | nn.ConvTranspose2d):  # Conv1x1 is a Conv2d
+            kh, kw = m.kernel_size
+            total += m.out_channels * (m.in_channels // m.groups) * kh * kw
+            total += m.out_channels if m.bias is not None else 0
+        elif isinstance(m, nn.BatchNorm2d):
+            total += 2 * m.num_features if m.affine else 0  # scale and shift per channel
+        else:
+            assert not list(m.parameters(recurse=False)), f"no rule for {type(m).__name__}'s parameters"
+    return total
+
+
+def _gate_count(skip, gate, inter):
+    """Eq. 2-3: W_x (skip -> inter, no bias), W_g (gate -> inter, bias), psi (inter -> 1, bias)."""
+    return skip * inter + (gate * inter + inter) + (inter + 1)
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("mode", list(INPUT_CHANNELS))
+def test_parameter_count_follows_from_the_layer_shapes(name, mode):
+    model = build_model(name, mode)
+    assert count_parameters(model) == _count_from_shapes(model) > 0
+
+
 def test_parameter_counts():
-    # The exact numbers the docs state; the paper's ~7.1k within 10% for both AGN and its gate-less twin.
+    # The exact numbers the docs state (README, AGN's docstring), measured on the built models.
     expected = {"rgb": (7262, 6460), "depth": (7118, 6316), "rgbd": (7334, 6532)}
     for mode, (n_agn, n_fcn) in expected.items():
         agn, fcn = AGN(mode), FCN(mode)
         assert (count_parameters(agn), count_parameters(fcn)) == (n_agn, n_fcn)
         assert count_parameters(fcn) == count_parameters(agn) - _gate_params(agn)
-    assert _gate_params(AGN()) == 465 + 337 and _gate_params(FCN()) == 0
-    assert all(abs(n - 7100) <= 710 for n in expected["rgb"])
-    assert count_parameters(GGCNN("depth")) == 62420
-    assert count_parameters(build_model("ggcnn", "depth")) == 62420
+    # The gates' share, from the gate equation and the channels they join (24 | 32 and 16 | 24, 8 between).
+    assert _gate_params(AGN()) == _gate_count(24, 32, 8) + _gate_count(16, 24, 8) and _gate_params(FCN()) == 0
+    # The paper's ~7.1k, within 10%, for the models as built (AGN and its gate-less twin).
+    assert all(abs(count_parameters(m) - 7100) <= 710 for m in (AGN("rgb"), FCN("rgb")))
+    assert count_parameters(GGCNN("depth")) == count_parameters(build_model("ggcnn", "depth")) == 62420
 
 
 def test_count_parameters_learnable_only():

@@ -1,5 +1,6 @@
 """Every figure of agn_lite.plotting, drawn on the Agg backend: what it drew, not just that it ran."""
 
+import inspect
 import math
 from types import SimpleNamespace
 
@@ -68,8 +69,13 @@ def test_plot_rectangles_draws_outline_and_two_jaws_each():
     rects = [Grasp(50, 50, 0.0, 40, 20), Grasp(80, 60, 1.0, 30, 10).to_rectangle()]
     plotting.plot_rectangles(ax, rects, color="red", label="labels", linewidth=2)
     assert len(ax.lines) == 6  # per rectangle: the closed outline and the two jaw plates
-    outline, jaw = ax.lines[0], ax.lines[1]
-    assert len(outline.get_xdata()) == 5 and outline.get_linewidth() == 2 and jaw.get_linewidth() == 5
+    outline, jaws = ax.lines[0], ax.lines[1:3]
+    corners = rects[0].to_rectangle().corners
+    assert np.column_stack([outline.get_xdata(), outline.get_ydata()]) == pytest.approx(corners[[0, 1, 2, 3, 0]])
+    # the jaw plates are the edges p1-p2 and p3-p0, drawn thicker than the outline, which has the width asked for
+    for jaw, (a, b) in zip(jaws, ((1, 2), (3, 0))):
+        assert np.column_stack([jaw.get_xdata(), jaw.get_ydata()]) == pytest.approx(corners[[a, b]])
+        assert jaw.get_linewidth() > outline.get_linewidth() == 2
     assert [line.get_label() for line in ax.lines].count("labels") == 1
     assert all(line.get_color() == "red" for line in ax.lines)
 
@@ -102,7 +108,8 @@ def test_draw_labels_keeps_positives_and_negatives_apart_close_up():
     assert len(whole.lines) == 1 and whole.lines[0].get_linestyle() == ":"  # the close-ups' square, no rectangle
     assert len(lines_of(good, plotting.GT_COLOUR)) == 6 and not lines_of(good, plotting.FAIL_COLOUR)
     assert len(lines_of(bad, plotting.FAIL_COLOUR)) == 3 and not lines_of(bad, plotting.GT_COLOUR)
-    assert good.lines[0].get_linewidth() < 1.5  # thinner than plot_rectangles' default
+    default = inspect.signature(plotting.plot_rectangles).parameters["linewidth"].default
+    assert good.lines[0].get_linewidth() < default  # thinner than plot_rectangles' default: many rectangles
     corners = np.concatenate([g.to_rectangle().corners for g in positives] + [negatives[0].corners])
     x0, x1 = corners[:, 0].min(), corners[:, 0].max()
     for ax in (good, bad):  # one square around every rectangle, the margin each side

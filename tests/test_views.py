@@ -178,8 +178,12 @@ def test_attention_explorer_gate_labels_fit_and_raw_quality_is_explained(painted
     torch.manual_seed(0)
     model = AGN()
     view = interactive.attention_explorer(model, lesson_data.collect({"AGN": model}, painted, indices=[0]))
-    # the widest gate label fits the dropdown's select (its width minus the 150 px description)
-    assert view.gate.layout.width == view.image.layout.width == "340px"
+    # The two dropdowns line up, and the widest gate label fits the select (the width less the description's),
+    # at about 7 px a character plus 20 px for the arrow; the browser test measures it (test_lessons.py).
+    assert view.gate.layout.width == view.image.layout.width
+    px = lambda size: int(size.removesuffix("px"))  # noqa: E731
+    select_px = px(view.gate.layout.width) - px(view.gate.style.description_width)
+    assert select_px >= 7 * max(len(label) for label, _ in view.gate.options) + 20
     raw = Grasp(100, 100, 0.0, 40, 20, quality=1.36)
     monkeypatch.setattr(interactive, "detect_grasps", lambda *maps: [raw])
     view.opacity.value = 0.5
