@@ -54,7 +54,10 @@ def test_the_package_exports_its_public_names():
     images = {"render_scene", "Scene", "object_of_image"}
     assert folders | constants | images <= set(synthetic.__all__)
     assert all(hasattr(synthetic, name) for name in synthetic.__all__)
-    assert synthetic.ENV_VAR == config.DATA_ENV_VAR == "AGN_LITE_DATA" and synthetic.GENERATOR_VERSION == 3
+    assert synthetic.ENV_VAR == config.DATA_ENV_VAR == "AGN_LITE_DATA"  # the name the README tells users to set
+    # the README's results name the generator version they were measured on: the one the code writes
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert f"Synthetic set (generator version {synthetic.GENERATOR_VERSION}:" in readme
 
 
 def test_files_are_written_in_the_cornell_layout(dataset):
@@ -63,6 +66,8 @@ def test_files_are_written_in_the_cornell_layout(dataset):
     assert paths == [out / f"pcd{i}r.png" for i in ids]
     expected = {f"pcd{i}{s}" for i in ids for s in SUFFIXES} | {"objects.csv", synthetic.MARKER_NAME}
     assert {p.name for p in out.iterdir()} == expected
+    marker = synthetic.read_marker(out)  # what ensure_dataset compares to decide whether to regenerate
+    assert marker["version"] == synthetic.GENERATOR_VERSION and (marker["n"], marker["seed"]) == (N, 0)
     label = (out / "pcd0100cpos.txt").read_bytes()
     assert label.endswith(b"\r\n") and b"\r\n" in label.rstrip(b"\r\n")  # CRLF, like the real files
     with (out / "objects.csv").open(newline="") as f:
