@@ -308,7 +308,7 @@ def test_too_many_folds_are_refused_before_fold_1_starts(tiny_dataset, tmp_path,
     ]
     code, out, err = cli(capsys, *argv)
     one_error_line(code, err, "--folds 13", "12 samples", "at most --folds 12")
-    assert "fold 1" not in out and sorted(p.name for p in tmp_path.iterdir()) == ["tiny"]
+    assert "fold 1" not in out and list(tmp_path.iterdir()) == []  # nothing written
 
 
 def test_resume_accepts_the_same_init_as_an_absolute_path(bench, tmp_path, monkeypatch, capsys):
