@@ -84,26 +84,41 @@ def test_point_metric_ignores_angle():
     assert not point_correct([], gt)
 
 
-def monte_carlo_iou(a, b, rng, n=400_000):
-    """Independent IoU: sample points uniformly in the joint bounding box, test them by cross products."""
-    corners = np.concatenate([a.corners, b.corners])
-    lo, hi = corners.min(axis=0), corners.max(axis=0)
-    points = rng.uniform(lo, hi, size=(n, 2))
-
-    def inside(poly):
-        edges = np.roll(poly, -1, axis=0) - poly
-        rel = points[:, None, :] - poly[None, :, :]
-        cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
-        return np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)
-
-    ia, ib = inside(a.corners), inside(b.corners)
-    return (ia & ib).sum() / max((ia | ib).sum(), 1)
+def _signed_area(poly):
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-def test_iou_agrees_with_an_independent_monte_carlo_estimate():
+def clipped_iou(a, b):
+    """Independent IoU: clip one rectangle by the other (Sutherland-Hodgman, both convex), shoelace areas."""
+    clip, kept = b.corners, list(a.corners)
+    sign = np.sign(_signed_area(clip))  # which side of each edge is inside, whichever way the corners turn
+    for p, q in zip(clip, np.roll(clip, -1, axis=0)):
+        side = [sign * ((q[0] - p[0]) * (v[1] - p[1]) - (q[1] - p[1]) * (v[0] - p[0])) for v in kept]
+        points, kept = kept, []
+        for j in range(len(points)):
+            (prev, s_prev), (cur, s_cur) = (points[j - 1], side[j - 1]), (points[j], side[j])
+            if (s_cur >= 0) != (s_prev >= 0):  # the edge crosses the clipping line: keep the crossing
+                kept.append(prev + (cur - prev) * s_prev / (s_prev - s_cur))
+            if s_cur >= 0:
+                kept.append(cur)
+    inter = abs(_signed_area(np.array(kept))) if len(kept) >= 3 else 0.0
+    union = abs(_signed_area(a.corners)) + abs(_signed_area(b.corners)) - inter
+    return inter / union
+
+
+def test_iou_agrees_with_an_independent_polygon_clipping():
     rng = np.random.default_rng(0)
+    overlaps = []
     for _ in range(25):
         a = Grasp(*rng.uniform(40, 60, 2), rng.uniform(-1.6, 1.6), *rng.uniform(10, 40, 2)).to_rectangle()
         b = Grasp(*rng.uniform(40, 60, 2), rng.uniform(-1.6, 1.6), *rng.uniform(10, 40, 2)).to_rectangle()
         exact = iou(a, b)
-        assert exact == pytest.approx(monte_carlo_iou(a, b, rng), abs=0.01)
+        assert exact == pytest.approx(clipped_iou(a, b), abs=1e-9)
+        overlaps.append(exact)
+    assert min(overlaps) < 0.05 and max(overlaps) > 0.5  # disjoint, partial and large overlaps all met
+    # the clipping itself, on cases worked out by hand: half shifted, crossed at 90 deg (both 1/3), apart
+    a = Grasp(50, 50, 0.0, 40, 20).to_rectangle()
+    assert clipped_iou(a, Grasp(70, 50, 0.0, 40, 20).to_rectangle()) == pytest.approx(1 / 3)
+    assert clipped_iou(a, Grasp(50, 50, math.pi / 2, 40, 20).to_rectangle()) == pytest.approx(1 / 3)
+    assert clipped_iou(a, Grasp(200, 50, 0.0, 40, 20).to_rectangle()) == 0.0
