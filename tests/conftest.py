@@ -1,6 +1,7 @@
 """Shared fixtures. Real Cornell samples are read from ../shared (never copied here)."""
 
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,11 @@ import pytest
 from agn_lite.grasp import Grasp
 
 from .samples import write_sample
+
+# jsonschema (imported by nbformat) checks the "iri" format with rfc3987_syntax when it is
+# installed, which builds a grammar at import: about 5 s of CPU in every test run. No schema
+# the tests validate (nbformat's) uses that format, so this process goes without it.
+sys.modules.setdefault("rfc3987_syntax", None)
 
 REPO = Path(__file__).resolve().parents[1]
 CORNELL_SAMPLE = REPO.parent / "shared" / "data" / "cornell-sample"
