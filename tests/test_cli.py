@@ -106,6 +106,7 @@ def test_evaluate_test_subset_uses_the_checkpoints_split(capsys, tiny_dataset, c
     assert code == 0 and json.loads(out)["n_images"] == 2  # 20% of 12, rounded
 
 
+@pytest.mark.slow  # a fresh interpreter importing torch: seconds of CPU for one error line
 def test_module_entry_point_exits_2_without_traceback(tmp_path):
     done = subprocess.run(
         [sys.executable, "-m", "agn_lite", "evaluate", "--checkpoint", str(tmp_path / "x.pt")],

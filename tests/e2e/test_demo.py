@@ -26,7 +26,7 @@ from playwright.sync_api import expect, sync_playwright
 
 from agn_lite.synthetic import render_scene
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # browser tests: the slow stage
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts" / "e2e" / "test_demo"

@@ -21,7 +21,7 @@ from jupyter_harness import (
 )
 from playwright.sync_api import expect
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # browser tests: the slow stage
 
 BROKEN_SLIDER = """\
 import os, sys

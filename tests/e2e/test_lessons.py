@@ -42,7 +42,7 @@ from playwright.sync_api import expect
 
 from agn_lite.synthetic import ensure_dataset
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # browser tests: the slow stage
 
 NOTEBOOK = ".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook"  # the notebook tab on show
 
