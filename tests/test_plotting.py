@@ -462,6 +462,11 @@ def test_plot_seed_spread_a_dot_per_seed_a_bar_per_model():
     assert [t.get_text() for t in ax.get_xticklabels()] == ["FCN", "AGN"]
     texts = [t.get_text() for t in ax.texts]
     assert "73.3 ± 1.2" in texts and "71.3 ± 9.5" in texts and "1 image\n= 2 points" in texts
+    for k, label in enumerate(("73.3 ± 1.2", "71.3 ± 9.5")):  # each mean ± sd sits above its own column
+        (text,) = [t for t in ax.texts if t.get_text() == label]
+        assert text.xy[0] == k and text.get_ha() == "center"
+        assert text.xy[1] >= max(accuracies[list(accuracies)[k]].values())
+        assert text.get_color() == f"C{k}"
     bars = ax.containers  # errorbar containers: mean ± sd
     assert len(bars) == 2 and bars[1].lines[0].get_ydata()[0] == pytest.approx(71.333, abs=1e-3)
     ticks = ax.get_yticks()

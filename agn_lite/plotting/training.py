@@ -234,6 +234,7 @@ def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jac
     checks.not_empty(accuracies, "plot_seed_spread: accuracies", "{model: {seed: accuracy}} entries")
     if ax is None:
         _, ax = plt.subplots(figsize=(6.4, 3.6))
+    highest = -float("inf")
     for k, by_seed in enumerate(accuracies.values()):
         s = spread(by_seed.values())
         ax.errorbar(
@@ -253,7 +254,19 @@ def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jac
             ax.plot(x, value, "o", color=f"C{k}", markersize=7, zorder=3)
             ax.annotate(str(seed), (x, value), xytext=(6, -3), textcoords="offset points", fontsize=7)
         sd = "" if s["sd"] is None else f" ± {s['sd']:.1f}"  # one seed has no spread
-        ax.text(k + 0.36, s["mean"], f"{s['mean']:.1f}{sd}", va="center", fontsize=8)
+        top = max([s["mean"] + (s["sd"] or 0.0), *by_seed.values()])
+        # centred above its own column (its dots and bar), in its colour: never beside a neighbour's dots
+        ax.annotate(
+            f"{s['mean']:.1f}{sd}",
+            (k, top),
+            xytext=(0, 7),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            color=f"C{k}",
+        )
+        highest = max(highest, top)
     title = "each dot one seed (labelled), bar: mean ± sd"
     if n_images:
         step = 100 / n_images
@@ -264,12 +277,16 @@ def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jac
         if (max(values) - min(values)) / step <= 30:  # a grid line per test image, while they stay apart
             ax.yaxis.set_major_locator(plt.MultipleLocator(step))
             title += f"; grid: one image ({step:g} points)"
+    low, high = ax.get_ylim()
+    lowest = min(min(v.values()) for v in accuracies.values())
+    margin = 0.12 * (high - low)  # room for the labels above the columns, and no dot on the frame below
+    ax.set_ylim(min(low, lowest - margin / 2), max(high, highest + margin))
     ax.set_xticks(range(len(accuracies)), list(accuracies))
-    ax.set_xlim(-0.5, len(accuracies) - 0.05)
+    ax.set_xlim(-0.5, len(accuracies) + 0.2)  # the scale bar's text stays inside the frame
     ax.set(ylabel=f"test accuracy (%), J > {jaccard}", title=title)
     ax.title.set_fontsize(9)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
+    # no legend: the title says what the bar is, and a legend box would sit on some column's label
     return ax
 
 
