@@ -17,6 +17,7 @@ the file and what was expected, never a traceback.
 from __future__ import annotations
 
 import html
+import os
 import socket
 import time
 from dataclasses import dataclass
@@ -120,27 +121,33 @@ def analyse_photo(name: str, content: bytes, detectors: dict, n: int = N_GRASPS)
     return PhotoResult(name, (rgb.shape[1], rgb.shape[0]), image, grasps, alphas, time.perf_counter() - start)
 
 
-def alpha_overlay(image: np.ndarray, alpha: np.ndarray, opacity: float = 0.6) -> np.ndarray:
-    """α over the image as an RGB uint8 picture: inferno colours over α's own range (bright = passes most).
+def alpha_overlay(image: np.ndarray, alpha: np.ndarray, opacity: float = 0.6, stretch: bool = False) -> np.ndarray:
+    """α over the image as an RGB uint8 picture in inferno colours (bright = passes most).
 
-    The same colours and stretch as notebook 04's explorer
-    (:func:`agn_lite.plotting.overlay_attention`), drawn with numpy: no figure to manage.
+    ``stretch=False`` (the page's default): the absolute scale, black at α = 0 (suppressed)
+    to yellow at α = 1 (passed), so a dim picture means a gate that passes little.
+    ``stretch=True``: colours over α's own range, as notebook 04's explorer can
+    (:func:`agn_lite.plotting.overlay_attention`): the pattern shows, but any difference
+    looks large. Drawn with numpy: no figure to manage.
     """
     height, width = image.shape[:2]
     resized = cv2.resize(alpha.astype(np.float32), (width, height), interpolation=cv2.INTER_LINEAR)
-    low, high = float(alpha.min()), float(alpha.max())
+    low, high = (float(alpha.min()), float(alpha.max())) if stretch else (0.0, 1.0)
     scaled = np.clip((resized - low) / max(high - low, 1e-3), 0, 1)
     colours = matplotlib.colormaps["inferno"](scaled)[..., :3] * 255
     return (image * (1 - opacity) + colours * opacity).round().astype(np.uint8)
 
 
-def result_images(result: PhotoResult) -> dict:
-    """The page's pictures of one photo: ``{model name: {"grasps", "alpha2", "alpha1": RGB uint8 arrays}}``."""
+def result_images(result: PhotoResult, stretch: bool = False) -> dict:
+    """The page's pictures of one photo: ``{model name: {"grasps", "alpha2", "alpha1": RGB uint8 arrays}}``.
+
+    α on the absolute 0-to-1 scale, or stretched to each map's own range (``stretch``, :func:`alpha_overlay`).
+    """
     return {
         name: {
             "grasps": draw_grasps(result.image, result.grasps[name]),
-            "alpha2": alpha_overlay(result.image, alphas[2]),
-            "alpha1": alpha_overlay(result.image, alphas[1]),
+            "alpha2": alpha_overlay(result.image, alphas[2], stretch=stretch),
+            "alpha1": alpha_overlay(result.image, alphas[1], stretch=stretch),
         }
         for name, alphas in result.alphas.items()
     }
@@ -161,12 +168,25 @@ def _picture(rgb: np.ndarray, caption: str, css_class: str) -> widgets.VBox:
     return widgets.VBox([widgets.HTML(f"<small>{html.escape(caption)}</small>"), image])
 
 
-def _alpha_caption(gate: int, alpha: np.ndarray) -> str:
-    """What an α picture shows, in words: the gate, its grid and the range its colours span."""
+def _alpha_caption(gate: int, alpha: np.ndarray, stretch: bool = False) -> str:
+    """What an α picture shows, in words: the gate, its grid, the colour scale and α's range."""
+    cells = f"α{gate}, {GATES[gate]}: {alpha.shape[1]} x {alpha.shape[0]} cells"
+    if stretch:
+        return (
+            f"{cells}; STRETCHED to this map's own range: dark = {alpha.min():.2f}, bright = {alpha.max():.2f} "
+            f"(not 0 and 1), mean {alpha.mean():.2f}"
+        )
     return (
-        f"α{gate}, {GATES[gate]}: {alpha.shape[1]} x {alpha.shape[0]} cells, {alpha.min():.2f} (dark) "
-        f"to {alpha.max():.2f} (bright), mean {alpha.mean():.2f}"
+        f"{cells}; absolute scale, black = 0 (suppressed) to yellow = 1 (passed): this map spans "
+        f"{alpha.min():.2f} to {alpha.max():.2f}, mean {alpha.mean():.2f}"
     )
+
+
+#: What the grasp caption adds when a best grasp's quality is above 1 (notebook 04 explains it too).
+QUALITY_ABOVE_1 = (
+    " (above 1: the quality is the network's raw output, a regression towards the 0-to-1 labels that nothing "
+    "bounds; the grasps are still ranked by it)"
+)
 
 
 class UploadView:
@@ -183,13 +203,20 @@ class UploadView:
         self.message = widgets.HTML()
         self.message.add_class("agn-demo-message")
         self.results = widgets.HBox()
+        self.stretch = widgets.Checkbox(
+            value=False,
+            description="stretch each α picture to its own range (shows the pattern, exaggerates differences)",
+            indent=False,
+            layout=widgets.Layout(width="auto"),
+        )
+        self.stretch.observe(lambda change: self._draw(), names="value")
         intro = widgets.HTML(
             f"A photo of one object on a table, seen from above: PNG or JPEG, at most {MAX_BYTES / 1e6:.0f} MB "
             f"and {MAX_PIXELS / 1e6:.0f} megapixels, at least {MIN_SIDE} px a side. Larger photos are shrunk to "
             f"{NETWORK_SIDE} px on their longest side before the networks see them (they were trained on "
             f"{NETWORK_SIDE} x 480 scenes), so the answer is instant on a laptop CPU."
         )
-        self.widget = widgets.VBox([intro, self.upload, self.message, self.results])
+        self.widget = widgets.VBox([intro, self.upload, self.stretch, self.message, self.results])
         self.upload.observe(self._uploaded, names="value")
 
     def _uploaded(self, change) -> None:
@@ -205,28 +232,38 @@ class UploadView:
         except Exception as e:  # noqa: BLE001 -- a bug, not the photo: still one line in class, never a traceback
             return self._refuse(f"'{name}': the kit failed on this photo ({type(e).__name__}: {e}); please report it")
         self.result = result
+        self._draw()
+
+    def _draw(self) -> None:
+        """The pictures of the last good photo, α on the scale the check box asks for, then the message line."""
+        result, stretch = self.result, self.stretch.value
+        if result is None:
+            return
         columns = []
-        for model_name, pictures in result_images(result).items():
+        for model_name, pictures in result_images(result, stretch).items():
             grasps, alphas = result.grasps[model_name], result.alphas[model_name]
             qualities = ", ".join(f"{g.quality:.2f}" for g in grasps)
             grasp_caption = f"best grasps, quality {qualities}" if grasps else "no grasp above the quality threshold"
+            if any(g.quality > 1 for g in grasps):
+                grasp_caption += QUALITY_ABOVE_1
             columns.append(
                 widgets.VBox(
                     [
                         widgets.HTML(f"<b>{html.escape(model_name)}</b>"),
                         _picture(pictures["grasps"], grasp_caption, "agn-demo-grasps"),
-                        _picture(pictures["alpha2"], _alpha_caption(2, alphas[2]), "agn-demo-alpha"),
-                        _picture(pictures["alpha1"], _alpha_caption(1, alphas[1]), "agn-demo-alpha"),
+                        _picture(pictures["alpha2"], _alpha_caption(2, alphas[2], stretch), "agn-demo-alpha"),
+                        _picture(pictures["alpha1"], _alpha_caption(1, alphas[1], stretch), "agn-demo-alpha"),
                     ]
                 )
             )
         self.results.children = columns
         (width, height), (w, h) = result.uploaded_size, result.image.shape[1::-1]
         shrunk = f", shrunk to {w} x {h} px for the networks" if (w, h) != (width, height) else ""
+        scale = "stretched to each picture's own range" if stretch else "on the absolute scale, 0 black to 1 yellow"
         self.message.value = (  # last: the line describes what is shown
-            f"'{html.escape(name, quote=False)}': {width} x {height} px{shrunk}; decoded and answered by "
+            f"'{html.escape(result.name, quote=False)}': {width} x {height} px{shrunk}; decoded and answered by "
             f"{len(self.detectors)} AGNs in {result.seconds:.2f} s. In yellow: each AGN's best grasps "
-            f"(up to {N_GRASPS}; the thick bars are the gripper's jaws)."
+            f"(up to {N_GRASPS}; the thick bars are the gripper's jaws). Below them α of each gate, {scale}."
         )
 
     def _refuse(self, text: str) -> None:
@@ -244,12 +281,26 @@ def upload_view(models: dict) -> UploadView:
 
 
 def explorer_status() -> widgets.HTML:
-    """The explorers' status line, displayed in a cell of its own so that Voilà shows it while they load."""
+    """The explorers' status line, in a cell of its own; :func:`explorer_data` replaces it once they are loaded.
+
+    Voilà shows the page only once every cell has run (its spinner says what is loading
+    meanwhile, from the page's ``agn_loading`` metadata), so this first text is what a
+    front end that shows cells as they run (JupyterLab) displays while the data loads.
+    """
     return widgets.HTML(
-        "Loading the explorers' test images: a few seconds. <b>On this machine's first start the "
-        "synthetic data set is generated first: about 1 minute</b> (the upload above answers "
-        "once this is done)."
+        "Loading the explorers' test images and running both synthetic AGNs on them: 5–15 s on a 2-core "
+        "laptop. <b>On this machine's very first start the synthetic data set is generated first: "
+        "1–4 minutes</b>."
     )
+
+
+def _kit_relative(folder) -> str:
+    """``folder`` relative to the kit's root when it lies inside it (no machine's absolute path on the page)."""
+    folder, root = Path(os.path.abspath(folder)), Path(os.path.abspath(Path(__file__).parents[1]))  # links kept
+    try:
+        return str(folder.relative_to(root))
+    except ValueError:  # the user's own data, e.g. a Cornell download: its folder's name
+        return f"$AGN_LITE_DATA = …/{folder.name}" if os.environ.get("AGN_LITE_DATA") else f"…/{folder.name}"
 
 
 def explorer_data(models: dict, status: widgets.HTML | None = None, folder=None) -> SimpleNamespace:
@@ -269,7 +320,7 @@ def explorer_data(models: dict, status: widgets.HTML | None = None, folder=None)
     if status is not None:
         status.value = (
             f"The explorers below use {len(data.images)} held-out test images of the shipped runs "
-            f"({html.escape(str(data_dir))}), loaded in {time.perf_counter() - start:.1f} s."
+            f"({html.escape(_kit_relative(data_dir))}), loaded in {time.perf_counter() - start:.1f} s."
         )
     return data
 

@@ -184,10 +184,11 @@ def test_shipped_runs_share_one_test_split():
 def test_explorers_on_a_small_folder(models, tiny_dataset, monkeypatch):
     monkeypatch.setenv("AGN_LITE_QUICK", "1")
     status = demo.explorer_status()
-    assert "about 1 minute" in status.value
+    assert "5–15 s" in status.value and "1–4 minutes" in status.value and "a few seconds" not in status.value
     data = demo.explorer_data(models, status, folder=tiny_dataset)
     assert set(data.grasps) == set(demo.CHECKPOINTS) and 1 <= len(data.images) <= 8
     assert "held-out test images" in status.value
+    assert f"(…/{tiny_dataset.name})" in status.value and str(tiny_dataset.parent) not in status.value
     tab = demo.attention_view(models, data)
     assert tab.titles == tuple(demo.CHECKPOINTS) and len(tab.children) == 2
     assert demo.metric_view(data) is not None
@@ -244,3 +245,48 @@ def test_uploads_are_answered_by_the_real_photo_agn_too(scene):
     view = demo.upload_view(photo_models)
     view.show("table.png", encode(scene))
     assert "answered by 3 AGNs" in view.message.value
+
+
+def test_alpha_pictures_are_absolute_unless_stretched_and_say_so(models, scene):
+    image = np.zeros((32, 32, 3), np.uint8)
+    dim = np.full((4, 4), 0.2, np.float32)
+    dim[0, 0] = 0.3
+    absolute = demo.alpha_overlay(image, dim, opacity=1.0)
+    stretched = demo.alpha_overlay(image, dim, opacity=1.0, stretch=True)
+    assert absolute.max() < 120  # α 0.2-0.3 of 1: dark on the absolute scale
+    assert stretched.max() > 200 and stretched.min() < 10  # its own range: the full colour scale
+    view = demo.upload_view(models)
+    assert view.stretch.value is False  # the absolute scale by default
+    view.show("table.png", encode(scene))
+    captions = [box.children[0].value for column in view.results.children for box in column.children[2:]]
+    assert len(captions) == 4 and all("absolute scale, black = 0 (suppressed) to yellow = 1" in c for c in captions)
+    assert "on the absolute scale, 0 black to 1 yellow" in view.message.value
+    before = [bytes(box.children[1].value) for column in view.results.children for box in column.children[2:]]
+    view.stretch.value = True  # the check box redraws the last photo, no network runs again
+    captions = [box.children[0].value for column in view.results.children for box in column.children[2:]]
+    assert all("STRETCHED to this map" in c and "(not 0 and 1)" in c for c in captions)
+    assert "stretched to each picture's own range" in view.message.value and "'table.png'" in view.message.value
+    after = [bytes(box.children[1].value) for column in view.results.children for box in column.children[2:]]
+    assert before != after
+
+
+def test_quality_above_1_is_explained_where_it_shows(models, scene, monkeypatch):
+    view = demo.upload_view(models)
+    high = [Grasp(320, 240, 0.0, 40, 20, quality=1.3)]
+    monkeypatch.setattr(demo.GraspDetector, "__call__", lambda self, image, n=demo.N_GRASPS: high)
+    view.show("table.png", encode(scene))
+    grasp_captions = [column.children[1].children[0].value for column in view.results.children]
+    assert all("quality 1.30" in c and "nothing bounds" in c for c in grasp_captions)
+    page = demo.PAGE.read_text()
+    assert "Quality above 1?" in page and "has seen real" in page
+
+
+def test_the_page_says_what_it_is_loading():
+    import nbformat
+
+    page = nbformat.read(demo.PAGE, as_version=4)
+    assert "20–60 s" in page.metadata["agn_loading"]
+    steps = {c.get("id"): c.metadata.get("agn_loading", "") for c in page.cells}
+    assert "three AGNs" in steps["photo"] and "50 held-out test images" in steps["explorer-data"]
+    template = (demo.OFFLINE_TEMPLATE / "index.html.j2").read_text()
+    assert "window.voila_process" in template and 'metadata.get("agn_loading"' in template
