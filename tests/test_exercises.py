@@ -298,3 +298,27 @@ def test_single_run_gap_explains_with_the_shipped_seeds(capsys):
     assert not ok and "answer True (it is evidence) or False (it is not)" in out
     ok, out = verdict(capsys, exercises.check_single_run_gap, None)
     assert not ok and "Not done yet" in out and "Hint:" in out
+
+
+def test_gate_that_matters_reads_its_answer_from_the_ablation_table(capsys):
+    from agn_lite.lesson_data import GATE_ABLATIONS
+
+    accuracy = {"attend": 96.0, (1,): 52.0, (2,): 32.0}  # the shipped AGN's (notebook 04, section 5)
+    rows = [
+        [label, accuracy.get(gates, accuracy["attend"]) if mode != "mean" else 80.0, 92.0]
+        for label, mode, gates in GATE_ABLATIONS
+    ]
+    ok, out = verdict(capsys, lambda a: exercises.check_gate_that_matters(a, rows), 2)
+    assert ok and "gate 2 costs more: as trained 96%, gate 1 off 52%, gate 2 off 32%" in out and "dec3" in out
+    ok, out = verdict(capsys, lambda a: exercises.check_gate_that_matters(a, rows), 1)
+    assert not ok and "on the whole test split gate 2 costs more" in out
+    for wrong in (True, "2", 3):
+        ok, out = verdict(capsys, lambda a: exercises.check_gate_that_matters(a, rows), wrong)
+        assert not ok and "answer 1 (gate 1, fine) or 2 (gate 2, coarse)" in out
+    ok, out = verdict(capsys, lambda a: exercises.check_gate_that_matters(a, rows), None)
+    assert not ok and "Not done yet" in out
+    ok, out = verdict(capsys, lambda a: exercises.check_gate_that_matters(a, rows, column=2), 1)
+    assert ok and "both cost the same here" in out  # a tie (the α-supervised AGN): either answer
+    swapped = [[r[0], {52.0: 32.0, 32.0: 52.0}.get(r[1], r[1]), r[2]] for r in rows]
+    ok, out = verdict(capsys, lambda a: exercises.check_gate_that_matters(a, swapped), 1)
+    assert ok and "this checkpoint needs gate 1 more" in out  # another checkpoint: the table decides

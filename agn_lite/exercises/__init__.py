@@ -12,7 +12,7 @@ answer, and the known mistakes with their messages; :func:`agn_lite.selfcheck.ch
 runs them all the same way.
 """
 
-from .attention_maps import ALPHA_INSIDE_OUTSIDE, check_alpha_inside_outside, real_alpha_means
+from .attention_maps import ALPHA_INSIDE_OUTSIDE, check_alpha_inside_outside, check_gate_that_matters, real_alpha_means
 from .grasp_maps import ANGLE_DECODING, WIDTH_ENCODING, check_angle_decoding, check_width_encoding
 from .metric import IOU, IOU_EXERCISE, IS_CORRECT, check_iou, check_is_correct
 from .networks import GAP_POINTS, GATE_PARAMETERS, check_attention_gate, check_gate_parameters, check_single_run_gap
@@ -34,6 +34,7 @@ __all__ = [
     "check_single_run_gap",
     "ALPHA_INSIDE_OUTSIDE",
     "check_alpha_inside_outside",
+    "check_gate_that_matters",
     "real_alpha_means",
     "IOU",
     "IOU_EXERCISE",

@@ -107,3 +107,60 @@ def check_alpha_inside_outside(answer, models: dict | None = None, data=None) ->
         text = f"On the real alpha maps your function raised {type(e).__name__}: {e}"
     print(text)
     return Verdict(True, f"{verdict.message}\n{text}")
+
+
+_OFF_ROWS = {1: "gate 1 off", 2: "gate 2 off"}  # how lesson_data.gate_ablations labels its rows
+
+
+def _gate_off_accuracies(ablations, column: int) -> tuple[float, dict]:
+    """(accuracy as trained, {gate: accuracy with that gate off}) from :func:`lesson_data.gate_ablations`'s rows."""
+    trained = ablations[0][column]
+    off = {gate: next(r[column] for r in ablations if r[0].startswith(label)) for gate, label in _OFF_ROWS.items()}
+    return float(trained), {gate: float(v) for gate, v in off.items()}
+
+
+def check_gate_that_matters(answer, ablations, column: int = 1) -> Verdict:
+    """Notebook 04, exercise 2: which gate, switched off (α := 1), costs the AGN more accuracy (1 or 2)?
+
+    ``ablations`` is :func:`agn_lite.lesson_data.gate_ablations`'s table (section 5 of the
+    notebook, over the whole test split); ``column`` picks its model (1: the first, the
+    paper's AGN). The right answer is read from that table, not written into the checker,
+    so it holds for whatever checkpoint the notebook loaded; a tie accepts either gate.
+    """
+    trained, off = _gate_off_accuracies(ablations, column)
+    worse = min(off, key=off.get)
+    numbers = (
+        f"as trained {trained:.0f}%, gate 1 off {off[1]:.0f}%, gate 2 off {off[2]:.0f}% "
+        f"(section 5's table, every test image)"
+    )
+    why = (  # the structural reason, when the table agrees with it (another checkpoint may not)
+        "Gate 2 sits deeper: its gated features go through dec3, and dec3's output, upsampled, is g2, the gating "
+        "signal of gate 1. Switching gate 2 off changes alpha1 too, so both skips change; gate 1 off changes only "
+        "the last one. (One image's 'changed by up to' can point the other way: that is the map's largest "
+        "change at one pixel, not whether the best grasp survives.)"
+        if worse == 2
+        else "Gate 2 sits deeper (dec3's output is gate 1's gating signal), yet this checkpoint needs gate 1 more."
+    )
+    tie = off[1] == off[2]
+    exercise = Exercise(
+        hint=(
+            "follow gate 2's output through AGN.forward (agn_lite/models.py): where does dec3's output go? "
+            "Then read the rows 'gate 1 off' and 'gate 2 off' of section 5's table."
+        ),
+        success=(f"both cost the same here: {numbers}." if tie else f"gate {worse} costs more: {numbers}. " + why),
+        cases=(Case((), worse),),
+        read=lambda got, e: (
+            int(got) if isinstance(got, (int, np.integer)) and not isinstance(got, bool) and got in (1, 2) else None
+        ),
+        refused="answer 1 (gate 1, fine) or 2 (gate 2, coarse), got {got!r}.",
+        right=lambda v, e, a: tie or v == e,
+        mistakes=(
+            Mistake(
+                lambda v, e, a: True,
+                f"on the whole test split gate {worse} costs more: {numbers}. Hint: follow gate 2's output "
+                "through AGN.forward: where does dec3's output go?",
+            ),
+        ),
+        function=False,
+    )
+    return check(answer, exercise)
