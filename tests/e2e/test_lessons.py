@@ -5,7 +5,8 @@ What a student does, checked end to end on temporary copies of ``notebooks/``:
 * ``05_evaluation.ipynb``: Run All Cells; the "Jaccard threshold" slider renders;
   raising it changes the threshold and the **accuracy** in the text under the
   sliders (never upwards: raising J can only lower accuracy) and redraws the
-  figure; no error anywhere (cells, widget callbacks, kernel log).
+  figure; the point-metric cell, rerun as its text invites, follows the slider;
+  no error anywhere (cells, widget callbacks, kernel log).
 * ``04_attention_maps.ipynb``: Run All Cells; the AGN vs alpha-supervised AGN
   comparison figure appears; a hint opens on click (a ``<details>`` summary is
   clicked and its text becomes visible); the attention explorer shows one figure,
@@ -174,6 +175,17 @@ def test_05_evaluation_jaccard_slider_changes_accuracy(page, jupyter_lab):
     for name, a in acc1.items():
         assert a <= acc0[name], f"{name}: accuracy rose from {acc0[name]}% to {a}% when J went 0.25 -> 0.45"
     _wait_src_change(page, _widget_image(cell), src0, "moving the Jaccard threshold")
+
+    # the point-metric cell invites a rerun after moving the sliders: after Run All (which added
+    # GG-CNN to `nets` further down) it must rerun cleanly and follow the sliders
+    wait_for_kernel_idle(page)
+    point = find_cell(page, "point metric {100 * view.point_accuracy")
+    point.locator(".jp-InputArea-editor").click()
+    page.keyboard.press("Shift+Enter")
+    expect(cell_outputs(point).first).to_contain_text("(J > 0.45)", timeout=30_000)
+    wait_for_kernel_idle(page)
+    assert_no_error_outputs(page)
+    assert "GG-CNN" not in cell_outputs(point).first.inner_text()  # the explorer's models, as before
 
     # 2) typed into the readout: a threshold few predicted rectangles clear, so accuracy must drop
     assert set_slider_readout(page, slider, 0.9) == "0.90"
