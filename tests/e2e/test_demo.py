@@ -124,6 +124,22 @@ def chromium(request):
     yield request.getfixturevalue("browser")
 
 
+def _loading_texts(page) -> list[str]:
+    """Every text of Voilà's spinner line, in order, until the page shows its upload control."""
+    seen, deadline = [], time.monotonic() + PAGE_TIMEOUT
+    while time.monotonic() < deadline:
+        try:
+            if page.locator(".widget-upload").is_visible():
+                break
+            text = page.evaluate("() => document.getElementById('loading_text')?.textContent ?? null")
+        except Exception:  # noqa: BLE001 -- the document is still arriving: look again
+            text = None
+        if text and (not seen or seen[-1] != text):
+            seen.append(text)
+        time.sleep(0.1)
+    return seen
+
+
 @pytest.fixture(scope="module")
 def demo_page(demo_server, chromium):
     """The instructor page open in a browser tab, every widget rendered."""
@@ -138,6 +154,7 @@ def demo_page(demo_server, chromium):
     page.server = demo_server
     try:
         page.goto(demo_server.url, wait_until="commit")  # Voilà streams the page cell by cell
+        page.loading_texts = _loading_texts(page)  # what the spinner said while the cells ran
         page.locator(".widget-upload").wait_for(timeout=PAGE_TIMEOUT * 1000)
         metric = page.get_by_text(re.compile(r"accuracy \d+\.\d% \(\d+ of \d+ images\)")).first
         metric.wait_for(timeout=PAGE_TIMEOUT * 1000)
@@ -201,7 +218,18 @@ def test_uploaded_photo_gets_grasps_and_alphas(instructor):
         "img.agn-demo-grasps, img.agn-demo-alpha", "images => images.map(i => i.complete && i.naturalWidth)"
     )
     assert widths == [640] * 9  # decoded by the browser, at the photo's size
-    assert "Traceback" not in instructor.locator("body").inner_text()
+    body = instructor.locator("body").inner_text()
+    assert "Traceback" not in body
+    assert body.count("absolute scale, black = 0 (suppressed) to yellow = 1") == 6  # the default: α's true scale
+    assert "stretch each α picture to its own range" in body  # the option, a check box
+
+
+def test_page_says_what_it_is_loading(instructor):
+    texts = instructor.loading_texts
+    assert texts, "the spinner's line was never seen"
+    assert not [t for t in texts if t.startswith("Executing")], texts  # Voilà's bare "Executing N of 9"
+    assert any(("Starting the page" in t or "three AGNs" in t or "test images" in t) for t in texts), texts
+    assert "data/synthetic" in instructor.locator("body").inner_text()  # the data path relative to the kit
 
 
 @pytest.mark.parametrize(
