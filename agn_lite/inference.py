@@ -31,11 +31,12 @@ def pad_to_stride(x: np.ndarray, stride: int) -> np.ndarray:
 
 
 def fold_batchnorm(model: torch.nn.Module) -> torch.nn.Module:
-    """An eval-mode copy of ``model`` with each conv -> BatchNorm pair merged into one conv.
+    """An eval-mode copy of ``model`` ready to deploy: each conv -> BatchNorm pair merged into one conv.
 
-    In eval mode BatchNorm is a fixed per-channel scale and shift, which can be folded
-    into the preceding convolution's weights: the same outputs (to float rounding),
-    one layer less to run. Training keeps the unfolded model.
+    In eval mode BatchNorm is a fixed per-channel scale and shift, which folds into the
+    preceding convolution's weights: the same outputs (to float rounding), one layer less
+    to run. The copy's weights are in the channels-last layout, which the CPU's
+    convolutions run faster on these thin layers (model card, "Speed settings").
     """
     model = copy.deepcopy(model).eval()
     for module in model.modules():
@@ -44,14 +45,14 @@ def fold_batchnorm(model: torch.nn.Module) -> torch.nn.Module:
                 conv, norm = module[i], module[i + 1]
                 if isinstance(conv, torch.nn.Conv2d) and isinstance(norm, torch.nn.BatchNorm2d):
                     module[i], module[i + 1] = fuse_conv_bn_eval(conv, norm), torch.nn.Identity()
-    return model
+    return model.to(memory_format=torch.channels_last)
 
 
 @torch.inference_mode()
 def predict_maps(model: torch.nn.Module, inputs: torch.Tensor) -> np.ndarray:
     """Run the network on a batch N x C x H x W; return its raw output as numpy N x 4 x H x W."""
     device = next(model.parameters()).device
-    return model(inputs.to(device)).float().cpu().numpy()
+    return model(inputs.to(device)).float().contiguous().cpu().numpy()  # (a channels-last output is strided)
 
 
 def grasps_from_output(output: np.ndarray, n: int = 1, **peak_options) -> list[Grasp]:
