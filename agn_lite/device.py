@@ -1,13 +1,14 @@
 """Where the networks run: the device (CPU or a GPU) and how many CPU threads torch and OpenCV use.
 
 :func:`resolve_device` turns ``--device auto|cpu|cuda[:N]`` into a device, never a
-hard-coded ``cuda:0``. :func:`use_threads` is the kit's CPU policy, applied by the entry
-points (the command line, :func:`agn_lite.train.train`, reproduce's workers), never at
-import: torch gets half the cores, at least one, and OpenCV one thread, because the
-kit's thin layers are too little work to share between threads and torch's spinning
-OpenMP threads collapse when another process is busy (measured: the model card's
-"Speed settings"). ``python -m agn_lite`` also lets OpenMP threads sleep while they wait
-(``OMP_WAIT_POLICY=PASSIVE``). ``AGN_LITE_THREADS=N`` (or ``OMP_NUM_THREADS``) overrides.
+hard-coded ``cuda:0``. :func:`use_threads` is the kit's CPU policy, applied when work
+starts, never at import: by the command line and reproduce's workers, and by ``train``
+and the benchmarks (:func:`ensure_threads`) unless the process already chose. Torch gets
+half the cores, at least one, and OpenCV one thread: the kit's thin layers are too
+little work to share between threads, and torch's spinning OpenMP threads collapse when
+another process is busy (measured: the model card's "Speed settings"). ``python -m
+agn_lite`` also lets OpenMP threads sleep while they wait (``OMP_WAIT_POLICY=PASSIVE``).
+``AGN_LITE_THREADS=N`` (or ``OMP_NUM_THREADS``) overrides.
 """
 
 from __future__ import annotations
@@ -32,13 +33,22 @@ def default_threads() -> int:
     return max(1, (os.cpu_count() or 2) // 2)
 
 
+_chosen: int | None = None  # the threads this process chose with use_threads, if it did
+
+
 def use_threads(n: int | None = None) -> int:
     """Set torch's intra-op threads to ``n`` (default :func:`default_threads`) and OpenCV's to 1; return ``n``."""
-    n = default_threads() if n is None else int(n)
+    global _chosen
+    n = _chosen = default_threads() if n is None else int(n)
     if torch.get_num_threads() != n:
         torch.set_num_threads(n)
     cv2.setNumThreads(1)
     return n
+
+
+def ensure_threads() -> int:
+    """The kit's thread policy, unless this process already chose its threads (``reproduce``'s workers do)."""
+    return _chosen if _chosen is not None else use_threads()
 
 
 def resolve_device(device: str = "auto") -> str:

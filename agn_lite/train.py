@@ -40,7 +40,7 @@ from . import checks
 from .checkpoint import atomic_write_all, checkpoint_writer, json_writer, load_model, load_weights, write_json
 from .config import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from .data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
-from .device import resolve_device, use_threads
+from .device import ensure_threads, resolve_device
 from .errors import InputError
 from .fit import fit
 from .models import MODEL_NAMES, build_model, count_parameters
@@ -206,7 +206,7 @@ def train(
     history dict (also written to ``history.json``). Introduced in notebook 03.
     """
     config.validate()
-    use_threads()  # the kit's CPU thread policy (device.py)
+    ensure_threads()  # the kit's CPU thread policy (device.py), in notebooks too
     check_init(config, [out_dir])  # before any image is read, and before the old run is touched
     with run_folder(out_dir, resume=resume, overwrite=overwrite) as run:
         return _train(config, run, device, resume, progress, on_epoch)
