@@ -27,6 +27,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from . import checks
 from .data import input_channels
 from .errors import InputError
 
@@ -75,8 +76,8 @@ def switch_gates(model, mode, *which):
     """
     if mode is not None and mode not in SWITCHES:
         raise InputError(f"switch_gates: mode must be None or one of {', '.join(SWITCHES)}; got {mode!r}")
-    if which and not isinstance(getattr(model, "gate1", None), AttentionGate):
-        raise InputError(f"switch_gates: expected an AGN (a model with gates), got {type(model).__name__}")
+    if which:
+        checks.gated(model, "switch_gates: model")
     if not set(which) <= {1, 2}:
         raise InputError(f"switch_gates: gates are numbered 1 and 2; got {which}")
 
@@ -208,7 +209,8 @@ class GGCNN(nn.Module):
     def forward(self, x, return_attention=False, upsample=True):
         _check_input(self, x)
         h, w = x.shape[-2:]
-        x = F.pad(x, (0, -w % 12, 0, -h % 12), mode="replicate")
+        if h % 12 or w % 12:
+            x = F.pad(x, (0, -w % 12, 0, -h % 12), mode="replicate")
         z = self.features(x)
         maps = torch.cat([head(z) for head in self.heads], 1)[..., :h, :w]
         return (maps, {}) if return_attention else maps
