@@ -106,7 +106,7 @@ def test_gate_ablations_evaluate_each_setting_and_restore_the_gates(monkeypatch)
 def test_reproduced_gate_ablations_read_the_shipped_run():
     rows = {r[0]: r[1:] for r in lesson_data.reproduced_gate_ablations()}
     assert set(rows) == {f"{m}_seed{s}" for m in ("agn", "agn+att") for s in (0, 1, 2)}  # gated runs only
-    assert rows["agn_seed0"][:3] == pytest.approx([88.0, 66.0, 36.0])  # README: 88 -> 66% (mean), 36% (ones)
-    assert rows["agn_seed0"][3:] == pytest.approx([0.36, 0.50], abs=0.005)
+    assert rows["agn_seed0"][:3] == pytest.approx([92.0, 72.0, 36.0])  # README: 92 -> 72% (mean), 36% (ones)
+    assert rows["agn_seed0"][3:] == pytest.approx([0.37, 0.51], abs=0.005)
     assert all(r[3] < 1 and r[4] < 1 for name, r in rows.items() if name.startswith("agn_"))
     assert all(r[3] > 7 and r[4] > 7 for name, r in rows.items() if name.startswith("agn+att"))

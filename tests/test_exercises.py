@@ -289,9 +289,9 @@ def test_single_run_gap_explains_with_the_shipped_seeds(capsys):
     ok, out = verdict(capsys, exercises.check_single_run_gap, False)
     assert ok and out.startswith("Correct!")
     # the shipped reproduce run's seeds (weights/reproduce_results.json), not numbers written into the checker
-    for number in ("4 points is 2 images out of 50", "88, 88, 90%", "sd 1.2 points", "86, 90, 90%", "moved 2 points"):
+    for number in ("4 points is 2 images out of 50", "92, 90, 90%", "sd 1.2 points", "86, 90, 90%", "moved 2 points"):
         assert number in out, number
-    assert "these seeds overlap (AGN 88–90, FCN 86–90)" in out
+    assert "these seeds overlap (AGN 90–92, FCN 86–90)" in out
     ok, out = verdict(capsys, exercises.check_single_run_gap, True)
     assert not ok and "it is not evidence" in out and "2 images out of 50" in out
     ok, out = verdict(capsys, exercises.check_single_run_gap, "no")

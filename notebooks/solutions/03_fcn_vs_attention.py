@@ -25,7 +25,7 @@ def attention_coefficients(f, g, gate):
 #   reproduce run the same FCN recipe scored 86, 90 and 90% with seeds 0, 1, 2: seeds 0 and 1
 #   are 4 points apart with nothing changed but the seed (on the kit's previous labels the AGN's
 #   seeds spanned 64-82%). The kit's rule (over_seeds.compare_runs) calls a gap beyond the spread
-#   only when every run of one model beats every run of the other; at J > 0.25 AGN (88-90) and
+#   only when every run of one model beats every run of the other; at J > 0.25 AGN (90-92) and
 #   FCN (86-90) overlap.
 GAP_IS_EVIDENCE = False
 

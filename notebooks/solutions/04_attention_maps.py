@@ -46,10 +46,10 @@ def alpha_inside_outside(alpha, rectangles):
 # FCN's decoder was trained on ungated skips. Hence 42% for the AGN with both gates off against
 # 96% for the FCN; alpha := its mean, which keeps the scale, gives 76%, so the AGN's decoder
 # also relies on alpha's pattern. One AGN above one FCN proves nothing: seeds of the same recipe
-# give an AGN of 88 or 90% (section 5's seeds table; 64 to 82% on the kit's previous labels).
+# give an AGN of 90 or 92% (section 5's seeds table; 64 to 82% on the kit's previous labels).
 # The experiment: train several seeds of each (reproduce trains 3), and compare the means
-# against the spread. Measured: AGN 88.7 +- 1.2, AGN + attention loss 88.7 +- 2.3, FCN
-# 88.7 +- 2.3% at J > 0.25: no evidence that the gates help.
+# against the spread. Measured: AGN 90.7 +- 1.2, AGN + attention loss 88.7 +- 1.2, FCN
+# 88.7 +- 2.3% at J > 0.25: the ranges overlap, no evidence that the gates help.
 
 GATE_THAT_COSTS_MORE = 2  # exercise 2: the notebook checks it against section 5's table
 
