@@ -252,10 +252,14 @@ def load_cornell_rectangles(path, return_dropped: bool = False):
     return rectangles
 
 
+def cornell_rectangles_bytes(rectangles) -> bytes:
+    """Rectangles as a Cornell label file's bytes: one ``x y`` corner per line, CRLF like the real files."""
+    return "".join(f"{x:.3f} {y:.3f}\r\n" for r in rectangles for x, y in r.corners).encode("ascii")
+
+
 def save_cornell_rectangles(path, rectangles) -> None:
-    """Write rectangles in the Cornell format (CRLF line endings, like the real files)."""
-    lines = [f"{x:.3f} {y:.3f}" for r in rectangles for x, y in r.corners]
-    Path(path).write_bytes("".join(line + "\r\n" for line in lines).encode("ascii"))
+    """Write rectangles in the Cornell format (:func:`cornell_rectangles_bytes`)."""
+    Path(path).write_bytes(cornell_rectangles_bytes(rectangles))
 
 
 def load_jacquard_grasps(path) -> list[GraspRectangle]:

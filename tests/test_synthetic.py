@@ -108,6 +108,17 @@ def test_image_k_does_not_depend_on_n(dataset, tmp_path):
             assert small[name] == full[name]
 
 
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: the set is always drawn in this process")
+def test_worker_processes_write_the_same_bytes(dataset, tmp_path, monkeypatch):
+    from agn_lite.synthetic import dataset as generator
+
+    monkeypatch.setattr(generator, "IMAGES_PER_WORKER", 1)  # a pool even for a few images
+    with generator._worker_pool(N) as pool:
+        assert pool is not None
+    synthetic.generate_dataset(tmp_path, n=N, seed=0, progress=False)
+    assert _hashes(tmp_path) == _hashes(dataset[0])  # the fixture's set was drawn in this process
+
+
 def test_each_object_appears_in_2_to_5_consecutive_images():
     objects = [synthetic.object_of_image(k, seed=0)[0] for k in range(120)]
     assert objects == sorted(objects)  # consecutive images show one object

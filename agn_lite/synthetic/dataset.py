@@ -16,14 +16,17 @@ images there on first use.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import functools
 import hashlib
 import io
 import json
+import multiprocessing
 import os
 import shutil
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -32,12 +35,11 @@ from tqdm.auto import tqdm
 from .. import checks
 from ..config import DATA_ENV_VAR, default_data_dir
 from ..errors import InputError
-from ..grasp import save_cornell_rectangles
+from ..grasp import cornell_rectangles_bytes
+from ..workers import exit_with_parent
 from .scene import Scene, render_scene
 
-#: Images in the default set (about 135 objects), generated in 48 s (2 idle CPU cores) to 2 minutes on first use
-#: (141 MB on disk; measured on 2 CPU cores). Measured: AGN trained on 200 images reached 65% on the test
-#: split, on 500 images 82% -- the 7k-parameter net needs the variety.
+#: Images in the default set: about 135 objects (its size on disk and time on first use: README).
 DEFAULT_N = 500
 #: Bump when the generator's output changes, so stale default sets are regenerated.
 GENERATOR_VERSION = 3
@@ -64,14 +66,14 @@ def _encode(ext, image, params) -> bytes:
     return buf.tobytes()
 
 
-def _write_scene(folder: Path, sample_id: str, scene: Scene) -> Path:
-    """Write one scene's four Cornell files; return the RGB image's path."""
-    rgb = folder / f"pcd{sample_id}r.png"
-    rgb.write_bytes(_encode(".png", cv2.cvtColor(scene.rgb, cv2.COLOR_RGB2BGR), _PNG_PARAMS))
-    (folder / f"pcd{sample_id}d.tiff").write_bytes(_encode(".tiff", scene.depth, _TIFF_PARAMS))
-    save_cornell_rectangles(folder / f"pcd{sample_id}cpos.txt", scene.positives)
-    save_cornell_rectangles(folder / f"pcd{sample_id}cneg.txt", scene.negatives)
-    return rgb
+def _scene_files(sample_id: str, scene: Scene) -> dict[str, bytes]:
+    """One scene's four Cornell files, ``{file name: contents}``."""
+    return {
+        f"pcd{sample_id}r.png": _encode(".png", cv2.cvtColor(scene.rgb, cv2.COLOR_RGB2BGR), _PNG_PARAMS),
+        f"pcd{sample_id}d.tiff": _encode(".tiff", scene.depth, _TIFF_PARAMS),
+        f"pcd{sample_id}cpos.txt": cornell_rectangles_bytes(scene.positives),
+        f"pcd{sample_id}cneg.txt": cornell_rectangles_bytes(scene.negatives),
+    }
 
 
 def _marker(n: int, seed: int) -> dict:
@@ -132,27 +134,56 @@ def generate_dataset(out_dir, n: int = DEFAULT_N, seed: int = 0, progress: bool 
     return [out / f"pcd{sample_id(i)}r.png" for i in range(n)]
 
 
+#: Images per worker process below which the set is drawn in this process (a worker takes about a
+#: second to start, an image a fifth of one).
+IMAGES_PER_WORKER = 25
+
+
 def _write_set(folder: Path, n: int, seed: int, progress: bool) -> None:
-    """Render and write the whole set into ``folder``; ``synthetic.json`` says "not complete" until the end."""
+    """Render and write the whole set into ``folder``; ``synthetic.json`` says "not complete" until the end.
+
+    Image k depends on ``(seed, k)`` only, so the images are drawn on every core at once
+    and the files are byte-identical to drawing them one by one.
+    """
     (folder / MARKER_NAME).write_text(json.dumps(_marker(n, seed) | {"complete": False}) + "\n")
-    rows, writes = [], []
-    # encoding and writing (OpenCV and file I/O release the GIL) overlap the next render
-    with ThreadPoolExecutor(max_workers=1) as writer:
-        for index in tqdm(range(n), desc="synthetic Cornell set", unit="img", disable=not progress):
-            scene = render_scene(index, seed)
-            sid = sample_id(index)
-            writes.append(writer.submit(_write_scene, folder, sid, scene))
-            rows.append((sid, scene.object_id))
-            if len(writes) > 2:
-                writes[-3].result()  # keep at most two scenes waiting; re-raises a write error
-        for w in writes:
-            w.result()
+    draw = functools.partial(_draw_sample, seed=seed)
+    rows = []
+    with _worker_pool(n) as pool:
+        samples = pool.map(draw, range(n), chunksize=4) if pool else map(draw, range(n))
+        bar = tqdm(samples, total=n, desc="synthetic Cornell set", unit="img", disable=not progress)
+        for sid, object_id, files in bar:
+            for name, contents in files.items():  # written here only: a worker never writes into the folder
+                (folder / name).write_bytes(contents)
+            rows.append((sid, object_id))
     text = io.StringIO(newline="")
     table = csv.writer(text, lineterminator="\n")
     table.writerow(["id", "object"])
     table.writerows(rows)
     (folder / "objects.csv").write_bytes(text.getvalue().encode("ascii"))
     (folder / MARKER_NAME).write_text(json.dumps(_marker(n, seed), sort_keys=True) + "\n")  # last: complete
+
+
+@contextlib.contextmanager
+def _worker_pool(n: int):
+    """A process per core for a set of ``n`` images, or None where that would not pay."""
+    workers = min(os.cpu_count() or 1, n // IMAGES_PER_WORKER)
+    if workers < 2:
+        yield None
+        return
+    # spawn, as reproduce's workers: a clean interpreter on every system; they end if this process is killed
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(workers, context, initializer=exit_with_parent, initargs=(os.getpid(),))
+    try:
+        yield pool
+    finally:
+        pool.shutdown(cancel_futures=True)  # after an error: the images not drawn yet are not drawn
+
+
+def _draw_sample(index: int, seed: int) -> tuple[str, str, dict[str, bytes]]:
+    """Image ``index`` of ``seed``, rendered and encoded: ``(id, object, {file name: contents})``."""
+    scene = render_scene(index, seed)
+    sid = sample_id(index)
+    return sid, scene.object_id, _scene_files(sid, scene)
 
 
 def _move_into_place(tmp: Path, out: Path) -> None:
