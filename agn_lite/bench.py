@@ -41,12 +41,12 @@ import torch
 from .checkpoint import WEIGHTS_DIR, load_model
 from .cornell import find_cornell_samples
 from .data import GraspDataset, crop_transform, image_centre, preprocess, warp_crop
-from .device import device_name, ensure_threads, resolve_device
 from .fit import epoch_loader, training_step
 from .inference import fold_batchnorm, grasps_from_output, predict_maps
 from .models import MODEL_NAMES, build_model, count_parameters
 from .synthetic import generate_dataset, render_scene
-from .train import TrainConfig
+from .training.device import device_name, ensure_threads, resolve_device
+from .training.train import TrainConfig
 
 MIN_WARMUP_S = 0.5  # seconds of warm-up at least, whatever ``warmup`` says
 SLACK = 1.25  # end-to-end may exceed the sum of its parts by 25% (+0.5 ms) before it is flagged
@@ -163,7 +163,7 @@ def _time_model(model, rgb, device: str, runs: int, warmup: int, sync) -> dict:
 def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:
     """Time every model; return ``{"device", "models": {name: {params, *_ms, warning}}, "warning", ...}``."""
     device = resolve_device(device)
-    ensure_threads()  # the kit's CPU thread policy (device.py), in notebooks too
+    ensure_threads()  # the kit's CPU thread policy (training/device.py), in notebooks too
     # On 224 x 224 maps OpenCV's thread pool costs more than it saves (measured here:
     # end-to-end 8.2 ms with 2 OpenCV threads, 6.4 ms with 1); this process only.
     cv2.setNumThreads(1)

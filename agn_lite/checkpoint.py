@@ -245,7 +245,7 @@ def load_history(checkpoint) -> dict:
     """The training history recorded beside a checkpoint (notebook 03).
 
     A shipped ``weights/agn_rgb.pt`` has ``weights/agn_rgb_history.json``; a run folder's
-    ``best.pt`` has ``history.json`` (what :func:`agn_lite.train.train` writes).
+    ``best.pt`` has ``history.json`` (what :func:`agn_lite.training.train.train` writes).
     """
     checkpoint = Path(checkpoint)
     for path in (checkpoint.with_name(f"{checkpoint.stem}_history.json"), checkpoint.with_name("history.json")):

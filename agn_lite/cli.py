@@ -26,7 +26,6 @@ from .checkpoint import atomic_write, load_model, pretrained_path
 from .config import stored_data_dir
 from .cornell import find_cornell_samples, load_images
 from .data import CROPS, GraspDataset
-from .device import resolve_device, use_threads
 from .doctor import doctor
 from .errors import InputError
 from .evaluate import evaluate_model
@@ -37,11 +36,12 @@ from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
 from .over_seeds import summarise_by_kind
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
-from .runs import RUN_FILES
 from .splits import split_description
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from .synthetic.dataset import check_complete
-from .train import CHOICES, TrainConfig, check_init, held_out_samples, run_data, train
+from .training.device import resolve_device, use_threads
+from .training.runs import RUN_FILES
+from .training.train import CHOICES, TrainConfig, check_init, held_out_samples, run_data, train
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")  # what predict --out can write
 
@@ -478,7 +478,7 @@ def main(argv=None) -> int:
         warnings.showwarning = _show_warning
         try:
             args = build_parser().parse_args(argv)
-            use_threads()  # the kit's CPU thread policy (device.py), for every command
+            use_threads()  # the kit's CPU thread policy (training/device.py), for every command
             args.run(args)
         except InputError as e:
             print(f"error: {e}".replace("\n", " "), file=sys.stderr)

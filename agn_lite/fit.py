@@ -1,7 +1,7 @@
 """The training loop (notebook 03): seeded batches of augmented crops, one optimiser step each.
 
-:func:`fit` runs the epochs; :func:`agn_lite.train.train` wraps it in a run folder
-(checkpoints, resume, the command line). ``config`` is a :class:`agn_lite.train.TrainConfig`.
+:func:`fit` runs the epochs; :func:`agn_lite.training.train.train` wraps it in a run folder
+(checkpoints, resume, the command line). ``config`` is a :class:`agn_lite.training.train.TrainConfig`.
 """
 
 from __future__ import annotations

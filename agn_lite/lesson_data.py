@@ -39,7 +39,7 @@ from .models import switch_gates
 from .over_seeds import spread
 from .plotting import depth_to_rgb
 from .synthetic import ensure_dataset
-from .train import held_out_samples
+from .training.train import held_out_samples
 
 
 def held_out_dataset(config: dict, crop: str = "gt_centre", data=None) -> GraspDataset:

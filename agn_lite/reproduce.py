@@ -42,7 +42,6 @@ from .bench import benchmark, training_speed
 from .checkpoint import atomic_write, load_model, read_checkpoint, write_json
 from .claims import paper_claims
 from .data import CROPS, GraspDataset
-from .device import resolve_device, use_threads
 from .errors import InputError
 from .evaluate import evaluate_model, label_ceiling
 from .lesson_data import collect
@@ -50,10 +49,11 @@ from .models import switch_gates
 from .over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs
 from .plotting import draw_attention_grid, plot_comparison, plot_history
 from .report import LABELS, markdown_report
-from .runs import changed_settings
 from .synthetic import ensure_dataset
-from .train import RESUME_KEYS, TrainConfig, train
-from .workers import exit_with_parent
+from .training.device import resolve_device, use_threads
+from .training.runs import changed_settings
+from .training.train import RESUME_KEYS, TrainConfig, train
+from .training.workers import exit_with_parent
 
 #: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
 MODELS = {
@@ -65,7 +65,7 @@ MODELS = {
 # Full: the training defaults for FCN and AGN. Quick: a ~2-minute smoke test, not a result.
 BUDGETS = {
     "full": dict(
-        select="last",  # best.pt = the end of the schedule (see train.py: measured better here)
+        select="last",  # best.pt = the end of the schedule (see training/train.py: measured better here)
         seeds=(0, 1, 2),
         ggcnn_seeds=(0,),
         ggcnn_batches_per_epoch=10,

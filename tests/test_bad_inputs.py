@@ -24,7 +24,7 @@ import torch
 import agn_lite.checkpoint as checkpoint_module
 import agn_lite.checks as checks_module
 import agn_lite.fit as fit_module
-import agn_lite.train as train_module
+import agn_lite.training.train as train_module
 from agn_lite.checkpoint import FORMAT, load_model, read_checkpoint, save_checkpoint, write_json
 from agn_lite.cli import main
 from agn_lite.cornell import load_rgb
@@ -36,9 +36,9 @@ from agn_lite.inference import GraspDetector
 from agn_lite.maps import MIN_WIDTH, decode, detect_grasps
 from agn_lite.metrics import iou, is_correct, point_correct
 from agn_lite.models import build_model
-from agn_lite.runs import LOCK_NAME
 from agn_lite.synthetic import generate_dataset
-from agn_lite.train import TrainConfig, train
+from agn_lite.training.runs import LOCK_NAME
+from agn_lite.training.train import TrainConfig, train
 
 from .samples import write_sample
 

@@ -8,8 +8,8 @@ from agn_lite.bench import (
     row_warning,
     training_speed,
 )
-from agn_lite.device import default_threads, ensure_threads, use_threads
 from agn_lite.doctor import problems, versions
+from agn_lite.training.device import default_threads, ensure_threads, use_threads
 
 
 def test_doctor_flags_a_widget_version_mismatch():
@@ -73,7 +73,7 @@ def test_thread_policy(monkeypatch):
     before = torch.get_num_threads()
     try:
         assert use_threads(2) == 2 and torch.get_num_threads() == 2
-        monkeypatch.setattr("agn_lite.device._chosen", None)  # a process that has chosen nothing yet
+        monkeypatch.setattr("agn_lite.training.device._chosen", None)  # a process that has chosen nothing yet
         assert ensure_threads() == 4  # gets the policy (half of the 8 cores above)
         use_threads(1)  # reproduce's workers choose one thread each ...
         assert ensure_threads() == 1 and torch.get_num_threads() == 1  # ... and train() keeps their choice

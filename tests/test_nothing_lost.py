@@ -18,14 +18,14 @@ import pytest
 
 import agn_lite.config as config_module
 import agn_lite.fit as fit_module
-import agn_lite.train as train_module
+import agn_lite.training.train as train_module
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
 from agn_lite.cli import main
 from agn_lite.errors import InputError
 from agn_lite.models import build_model
 from agn_lite.synthetic import dataset as synthetic_dataset
 from agn_lite.synthetic import generate_dataset, read_marker
-from agn_lite.train import TrainConfig, train
+from agn_lite.training.train import TrainConfig, train
 
 from .test_bad_inputs import API_TINY, TINY, _samples, snapshot
 

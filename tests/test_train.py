@@ -9,13 +9,13 @@ import pytest
 import torch
 
 import agn_lite.fit as fit_module
-import agn_lite.train as train_module
+import agn_lite.training.train as train_module
 from agn_lite.checkpoint import load_model, read_checkpoint, save_checkpoint
 from agn_lite.errors import InputError
 from agn_lite.evaluate import evaluate_model
 from agn_lite.fit import epoch_indices
 from agn_lite.models import build_model
-from agn_lite.train import TrainConfig, train
+from agn_lite.training.train import TrainConfig, train
 
 TINY = dict(epochs=2, batches_per_epoch=2, batch_size=2, test_fraction=0.2, val_fraction=0.2)
 

@@ -36,16 +36,16 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
-from . import checks
-from .checkpoint import atomic_write_all, checkpoint_writer, json_writer, load_model, load_weights, write_json
-from .config import EMBEDDED_DATA, stored_data_dir, stored_data_path
-from .data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
+from .. import checks
+from ..checkpoint import atomic_write_all, checkpoint_writer, json_writer, load_model, load_weights, write_json
+from ..config import EMBEDDED_DATA, stored_data_dir, stored_data_path
+from ..data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
+from ..errors import InputError
+from ..fit import fit
+from ..models import MODEL_NAMES, build_model, count_parameters
+from ..splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
 from .device import ensure_threads, resolve_device
-from .errors import InputError
-from .fit import fit
-from .models import MODEL_NAMES, build_model, count_parameters
 from .runs import RUN_FILES, changed_settings, read_last_checkpoint, repair_history, run_folder
-from .splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
 
 SCHEDULES = ("cosine", "constant")
 SELECTIONS = ("last", "validation")  # what best.pt holds: the last epoch, or the best on the validation split
@@ -151,7 +151,7 @@ def run_data(config: dict, checkpoint) -> Path:
     other folder that is gone is an :class:`~agn_lite.errors.InputError`, never a silent
     switch to another set.
     """
-    from .synthetic import ensure_dataset  # (the generator is only needed here)
+    from ..synthetic import ensure_dataset  # (the generator is only needed here)
 
     stored = config["data"]
     folder = stored_data_dir(stored)
@@ -199,7 +199,7 @@ def train(
     """Train one model; write ``best.pt``, ``last.pt`` and ``history.json`` into ``out_dir``.
 
     The settings are checked first (:meth:`TrainConfig.validate`), then ``out_dir`` is
-    held for the run (:func:`agn_lite.runs.run_folder`): a folder in use by another run,
+    held for the run (:func:`agn_lite.training.runs.run_folder`): a folder in use by another run,
     or holding a finished one, is refused unless ``resume`` continues it or
     ``overwrite`` replaces it. ``on_epoch(record)``, when given, is called after each
     epoch with its history record (``reproduce`` counts epochs with it). Returns the
@@ -232,7 +232,7 @@ def check_init(config: TrainConfig, run_dirs) -> None:
 
 
 def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, on_epoch) -> dict:
-    """The training run itself, in the :class:`~agn_lite.runs.RunFolder` that :func:`train` holds."""
+    """The training run itself, in the :class:`~agn_lite.training.runs.RunFolder` that :func:`train` holds."""
     out_dir = run.path
     device = resolve_device(device)
     rank, world = _setup_distributed(device)

@@ -1,6 +1,6 @@
 """Run folders: one training run per ``--out`` folder, nothing lost, nothing mixed.
 
-:func:`train <agn_lite.train.train>` holds its folder with :func:`run_folder` for the
+:func:`train <agn_lite.training.train.train>` holds its folder with :func:`run_folder` for the
 whole run:
 
 * **A lock.** ``train.lock`` names the holder (pid, host, start time). A second run on
@@ -32,10 +32,10 @@ import socket
 import time
 from pathlib import Path
 
-from .checkpoint import read_checkpoint, write_json
-from .checks import output_dir
-from .config import stored_data_dir
-from .errors import InputError
+from ..checkpoint import read_checkpoint, write_json
+from ..checks import output_dir
+from ..config import stored_data_dir
+from ..errors import InputError
 
 RUN_FILES = ("best.pt", "last.pt", "history.json")
 LOCK_NAME = "train.lock"

@@ -19,7 +19,7 @@ import platform
 import cv2
 import torch
 
-from .errors import InputError
+from ..errors import InputError
 
 ENV_VAR = "AGN_LITE_THREADS"
 
