@@ -23,10 +23,10 @@ import matplotlib
 from . import checks
 from .bench import benchmark, format_benchmark, format_training_speed, training_speed
 from .checkpoint import atomic_write, load_model, pretrained_path
-from .config import stored_data_dir
 from .cornell import find_cornell_samples, load_images
 from .data import CROPS, GraspDataset
 from .doctor import doctor
+from .environment import stored_data_dir
 from .errors import InputError
 from .evaluate import evaluate_model
 from .grasp import Grasp

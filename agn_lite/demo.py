@@ -37,8 +37,8 @@ from traitlets.config import Config
 from . import checks
 from .attention import GATES, attention_maps
 from .checkpoint import load_model, pretrained_path, read_checkpoint
-from .config import quick
 from .data import preprocess
+from .environment import quick
 from .errors import InputError
 from .inference import GraspDetector, network_stride, pad_to_stride
 from .interactive import attention_explorer, metric_explorer

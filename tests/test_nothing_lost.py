@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-import agn_lite.config as config_module
+import agn_lite.environment as environment_module
 import agn_lite.fit as fit_module
 import agn_lite.training.train as train_module
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
@@ -229,11 +229,11 @@ def test_a_run_is_evaluated_on_its_own_data_from_any_folder(tiny_dataset_copy, t
 def test_stored_data_paths(tmp_path, monkeypatch):
     monkeypatch.setenv("AGN_LITE_DATA", str(tmp_path))  # the user's own data does not change what runs mean
     monkeypatch.chdir(tmp_path)
-    embedded = config_module.synthetic_data_dir()
-    assert config_module.stored_data_path(embedded) == "data/synthetic"  # what the shipped weights store
-    assert config_module.stored_data_dir("data/synthetic") == embedded
-    assert config_module.stored_data_path("x") == str(tmp_path / "x")
-    assert config_module.stored_data_dir("runs/old") == config_module.KIT_ROOT / "runs/old"  # older kits
+    embedded = environment_module.synthetic_data_dir()
+    assert environment_module.stored_data_path(embedded) == "data/synthetic"  # what the shipped weights store
+    assert environment_module.stored_data_dir("data/synthetic") == embedded
+    assert environment_module.stored_data_path("x") == str(tmp_path / "x")
+    assert environment_module.stored_data_dir("runs/old") == environment_module.KIT_ROOT / "runs/old"  # older kits
     synthetic = [p for p in (REPO / "agn_lite" / "weights").glob("*.pt") if p.stem != "agn_real_rgb"]
     assert {read_checkpoint(p)["config"]["data"] for p in synthetic} == {"data/synthetic"}
     real = read_checkpoint(REPO / "agn_lite" / "weights" / "agn_real_rgb.pt")["config"]["data"]
@@ -241,7 +241,7 @@ def test_stored_data_paths(tmp_path, monkeypatch):
 
 
 def test_the_shipped_weights_score_their_50_test_images_from_any_folder(tmp_path, monkeypatch, capsys):
-    if read_marker(config_module.synthetic_data_dir()) != synthetic_dataset._marker(500, 0):
+    if read_marker(environment_module.synthetic_data_dir()) != synthetic_dataset._marker(500, 0):
         pytest.skip("the default synthetic set is not generated (python -m agn_lite synth --out data/synthetic)")
     monkeypatch.chdir(tmp_path)
     code, out, _ = cli(capsys, "evaluate", "--checkpoint", REPO / "agn_lite/weights/fcn_rgb.pt", "--json")

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from agn_lite import config, synthetic
+from agn_lite import environment, synthetic
 from agn_lite.cornell import find_cornell_samples, load_depth, load_rgb
 from agn_lite.data import GraspDataset
 from agn_lite.errors import InputError
@@ -54,7 +54,7 @@ def test_the_package_exports_its_public_names():
     images = {"render_scene", "Scene", "object_of_image"}
     assert folders | constants | images <= set(synthetic.__all__)
     assert all(hasattr(synthetic, name) for name in synthetic.__all__)
-    assert synthetic.ENV_VAR == config.DATA_ENV_VAR == "AGN_LITE_DATA"  # the name the README tells users to set
+    assert synthetic.ENV_VAR == environment.DATA_ENV_VAR == "AGN_LITE_DATA"  # the name the README tells users to set
     # the README's results name the generator version they were measured on: the one the code writes
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert f"Synthetic set (generator version {synthetic.GENERATOR_VERSION}:" in readme
@@ -247,7 +247,7 @@ def test_default_folder_without_the_variable(monkeypatch):
     monkeypatch.delenv("AGN_LITE_DATA", raising=False)
     folder = synthetic.default_data_dir()
     assert folder.name == "synthetic"
-    repo_data = Path(config.__file__).resolve().parents[1] / "data"
+    repo_data = Path(environment.__file__).resolve().parents[1] / "data"
     if repo_data.is_dir() and os.access(repo_data, os.W_OK):
         assert folder == repo_data / "synthetic"
     else:

@@ -70,8 +70,8 @@ The modules, in the order an image is made:
 ========================  ==============================================================
 """
 
-from ..config import DATA_ENV_VAR as ENV_VAR
-from ..config import default_data_dir
+from ..environment import DATA_ENV_VAR as ENV_VAR
+from ..environment import default_data_dir
 from .dataset import (
     DEFAULT_N,
     FIRST_ID,

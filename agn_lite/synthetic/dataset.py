@@ -30,7 +30,7 @@ import cv2
 from tqdm.auto import tqdm
 
 from .. import checks
-from ..config import DATA_ENV_VAR, default_data_dir
+from ..environment import DATA_ENV_VAR, default_data_dir
 from ..errors import InputError
 from ..grasp import save_cornell_rectangles
 from .scene import Scene, render_scene
@@ -245,7 +245,7 @@ def ensure_dataset(path=None, n: int = DEFAULT_N, seed: int = 0, progress: bool 
     * ``path=None`` and ``$AGN_LITE_DATA`` set: that folder is the user's own data (e.g.
       a real Cornell download) and is returned untouched; the loaders complain if it
       holds no sample.
-    * Otherwise (``path`` or :func:`~agn_lite.config.default_data_dir`): a folder already
+    * Otherwise (``path`` or :func:`~agn_lite.environment.default_data_dir`): a folder already
       generated with the same ``n``, ``seed`` and generator version is returned as is; a
       missing one, a half-finished one (:func:`is_partial`) or one made with other
       settings is generated (with a progress bar) by :func:`generate_dataset`, which

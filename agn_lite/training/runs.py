@@ -34,7 +34,7 @@ from pathlib import Path
 
 from ..checkpoint import read_checkpoint, write_json
 from ..checks import output_dir
-from ..config import stored_data_dir
+from ..environment import stored_data_dir
 from ..errors import InputError
 
 RUN_FILES = ("best.pt", "last.pt", "history.json")

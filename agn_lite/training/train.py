@@ -38,8 +38,8 @@ from tqdm.auto import tqdm
 
 from .. import checks
 from ..checkpoint import atomic_write_all, checkpoint_writer, json_writer, load_model, load_weights, write_json
-from ..config import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from ..data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
+from ..environment import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from ..errors import InputError
 from ..fit import fit
 from ..models import MODEL_NAMES, build_model, count_parameters
