@@ -21,6 +21,7 @@ import cv2
 import matplotlib
 
 from . import checks
+from .analysis.over_seeds import summarise_by_kind
 from .bench import benchmark, format_benchmark, format_training_speed, training_speed
 from .checkpoint import atomic_write, load_model, pretrained_path
 from .cornell import find_cornell_samples, load_images
@@ -33,7 +34,6 @@ from .grasp import Grasp
 from .images import shrink_for_network
 from .inference import GraspDetector
 from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
-from .over_seeds import summarise_by_kind
 from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
 from .splits import split_description

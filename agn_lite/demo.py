@@ -35,7 +35,7 @@ from traitlets import Type
 from traitlets.config import Config
 
 from . import checks
-from .attention import GATES, attention_maps
+from .analysis.alpha import GATES, attention_maps
 from .checkpoint import load_model, pretrained_path, read_checkpoint
 from .data import preprocess
 from .environment import quick

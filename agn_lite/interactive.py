@@ -46,7 +46,7 @@ import numpy as np
 from IPython.display import HTML, display
 
 from . import checks, plotting
-from .attention import GATES, alpha_inside_outside, attention_maps
+from .analysis.alpha import GATES, alpha_inside_outside, attention_maps
 from .grasp import Grasp, GraspRectangle
 from .maps import decode, detect_grasps, draw_maps
 from .metrics import match_table, point_correct

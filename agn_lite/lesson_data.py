@@ -28,7 +28,8 @@ import numpy as np
 import torch
 
 from . import checks
-from .attention import alpha_inside_outside, attention_maps
+from .analysis.alpha import alpha_inside_outside, attention_maps
+from .analysis.over_seeds import spread
 from .checkpoint import load_history, load_model, shipped_results
 from .data import GraspDataset, crop_transform, warp_crop
 from .evaluate import evaluate_model
@@ -36,7 +37,6 @@ from .grasp import GraspRectangle, as_rectangle
 from .inference import grasps_from_output, predict_maps
 from .metrics import ANGLE_TOLERANCE_DEG, best_iou, match_table
 from .models import switch_gates
-from .over_seeds import spread
 from .plotting import depth_to_rgb
 from .synthetic import ensure_dataset
 from .training.train import held_out_samples
@@ -213,8 +213,8 @@ def explain(
 def seed_table(accuracies: dict) -> tuple[list, list]:
     """``(header, rows)`` of the per-seed table: each model, its accuracy per seed, mean ± sd and min–max.
 
-    ``accuracies`` is :func:`agn_lite.over_seeds.per_seed`'s ``{label: {seed: accuracy %}}``
-    (every model with the same seeds); the spread is :func:`agn_lite.over_seeds.spread`.
+    ``accuracies`` is :func:`agn_lite.analysis.over_seeds.per_seed`'s ``{label: {seed: accuracy %}}``
+    (every model with the same seeds); the spread is :func:`agn_lite.analysis.over_seeds.spread`.
     For :func:`agn_lite.interactive.format_table`. Notebook 03.
     """
     seeds = list(next(iter(accuracies.values())))

@@ -7,9 +7,9 @@ both); accuracies over seeds are printed as ``mean ± sd (min–max)``.
 from __future__ import annotations
 
 from . import paper
+from .analysis.over_seeds import RUN_LABELS
 from .data import CROPS
 from .metrics import STANDARD_KEY, jaccard_key
-from .over_seeds import RUN_LABELS
 
 #: How the report and its figures name the runs: it says which row is not the paper's method.
 LABELS = RUN_LABELS | {"agn+att": "AGN+att (kit extension)"}

@@ -37,16 +37,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 from tqdm.auto import tqdm
 
-from .attention import alpha_statistics
+from .analysis.alpha import alpha_statistics
+from .analysis.claims import paper_claims
+from .analysis.over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs
 from .bench import benchmark, training_speed
 from .checkpoint import atomic_write, load_model, read_checkpoint, write_json
-from .claims import paper_claims
 from .data import CROPS, GraspDataset
 from .errors import InputError
 from .evaluate import evaluate_model, label_ceiling
 from .lesson_data import collect
 from .models import switch_gates
-from .over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs
 from .plotting import draw_attention_grid, plot_comparison, plot_history
 from .report import LABELS, markdown_report
 from .synthetic import ensure_dataset

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from agn_lite import lesson_data
-from agn_lite.attention import alpha_statistics, inside_mask, rectangles_on_grid
+from agn_lite.analysis.alpha import alpha_statistics, inside_mask, rectangles_on_grid
 from agn_lite.cornell import find_cornell_samples
 from agn_lite.data import GraspDataset
 from agn_lite.grasp import GraspRectangle

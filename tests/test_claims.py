@@ -1,6 +1,6 @@
 """The paper's claims table: each verdict follows the kit's evidence rule (every seed beats every seed)."""
 
-from agn_lite.claims import paper_claims
+from agn_lite.analysis.claims import paper_claims
 
 
 def run(model, seed, acc, iou, loss, val_losses=(0.2, 0.1, 0.1)):

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from agn_lite import interactive, lesson_data, plotting  # noqa: E402
-from agn_lite.attention import attention_maps  # noqa: E402
+from agn_lite.analysis.alpha import attention_maps  # noqa: E402
 from agn_lite.errors import InputError  # noqa: E402
 from agn_lite.exercises import check_iou  # noqa: E402
 from agn_lite.grasp import Grasp  # noqa: E402

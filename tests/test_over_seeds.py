@@ -2,7 +2,7 @@
 
 import pytest
 
-from agn_lite.over_seeds import compare_runs, per_seed, spread, summarise_runs
+from agn_lite.analysis.over_seeds import compare_runs, per_seed, spread, summarise_runs
 
 
 def result(*accuracies):

@@ -293,7 +293,7 @@ def test_draw_attention_grid_one_model_and_two(agn):
 
 
 def test_draw_attention_grid_numbers_inside_and_elsewhere(agn):
-    from agn_lite.attention import alpha_inside_outside, attention_maps
+    from agn_lite.analysis.alpha import alpha_inside_outside, attention_maps
 
     data = image_data()
     fig = plotting.draw_attention_grid({"AGN": agn, "B": agn}, data, count=1, stretch=False, numbers=True)
@@ -304,7 +304,7 @@ def test_draw_attention_grid_numbers_inside_and_elsewhere(agn):
 
 
 def test_draw_alpha_scales_absolute_and_stretched(agn):
-    from agn_lite.attention import attention_maps
+    from agn_lite.analysis.alpha import attention_maps
 
     data = image_data()
     fig = plotting.draw_alpha_scales(agn, data, index=1)
@@ -323,7 +323,7 @@ def test_draw_alpha_scales_absolute_and_stretched(agn):
 
 
 def test_draw_gate_ablations_rows_columns_and_raw_quality(agn):
-    from agn_lite.attention import attention_maps
+    from agn_lite.analysis.alpha import attention_maps
     from agn_lite.maps import decode
     from agn_lite.models import switch_gates
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..attention import attention_maps, rectangles_on_grid
+from ..analysis.alpha import attention_maps, rectangles_on_grid
 from ..grasp import Grasp, polygon_mask
 from ..selfcheck import Case, Exercise, Mistake, Verdict, check, read_pair
 
@@ -53,7 +53,7 @@ def real_alpha_means(answer, models: dict, data) -> list[tuple[str, int, tuple, 
 
     For each ``{label: AGN}`` of ``models`` and each image of ``data`` (from
     :func:`agn_lite.lesson_data.collect`), both gates' α with the labels moved onto their
-    grid (:func:`agn_lite.attention.rectangles_on_grid`); a row is ``(label, gate, α's
+    grid (:func:`agn_lite.analysis.alpha.rectangles_on_grid`); a row is ``(label, gate, α's
     shape, mean inside, mean elsewhere)``, the answer's per-image means averaged over the
     images (NaN ones skipped). Notebook 04, exercise 1.
     """

@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..over_seeds import per_seed, spread
+from ..analysis.over_seeds import per_seed, spread
 from ..selfcheck import Case, Exercise, Mistake, Verdict, check
 
 _GATE2_COUNTS = {  # known wrong counts

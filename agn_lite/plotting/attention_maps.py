@@ -7,7 +7,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .. import checks
-from ..attention import GATES, alpha_inside_outside, alpha_mask, attention_maps
+from ..analysis.alpha import GATES, alpha_inside_outside, alpha_mask, attention_maps
 from ..maps import decode, detect_grasps
 from .common import GT_COLOUR, PRED_COLOUR, _colorbar, _off
 from .grasps import plot_rectangles
@@ -56,7 +56,7 @@ def draw_attention_grid(
     ``images``, ``inputs``, ``truths`` and ``ids``, as :func:`agn_lite.lesson_data.collect`
     returns them. With ``stretch`` each map's colours span its own range, else 0..1 (see
     :func:`overlay_attention`). ``numbers`` adds each map's mean alpha inside the labels
-    and elsewhere under its title (:func:`agn_lite.attention.alpha_inside_outside`).
+    and elsewhere under its title (:func:`agn_lite.analysis.alpha.alpha_inside_outside`).
     Returns the figure.
     """
     models = models if isinstance(models, dict) else {"": models}

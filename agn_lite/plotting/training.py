@@ -6,8 +6,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .. import checks
+from ..analysis.over_seeds import spread
 from ..maps import decode, detect_grasps
-from ..over_seeds import spread
 from .common import PRED_COLOUR, _off
 from .grasps import plot_rectangles
 
@@ -227,7 +227,7 @@ def _draw_architecture(ax, model, size: int, fontsize: float) -> None:
 def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jaccard: str = "0.25"):
     """Each model's accuracy per seed as dots, with its mean ± sd as a bar (notebook 03: one run is not a result).
 
-    ``accuracies`` is :func:`agn_lite.over_seeds.per_seed`'s ``{label: {seed: accuracy %}}``;
+    ``accuracies`` is :func:`agn_lite.analysis.over_seeds.per_seed`'s ``{label: {seed: accuracy %}}``;
     each dot is labelled with its seed. ``n_images`` (the test images each run was
     scored on), when given, adds a scale bar of one image (100 / n points). Returns the axes.
     """

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .metrics import STANDARD_KEY, jaccard_key
+from ..metrics import STANDARD_KEY, jaccard_key
+from ..paper import JACCARDS, TABLE_I, TABLE_II
 from .over_seeds import beyond_spread, runs_of, spread
-from .paper import JACCARDS, TABLE_I, TABLE_II
 
 
 def _versus(a: list[float], b: list[float], lower_is_better: bool = False) -> str:

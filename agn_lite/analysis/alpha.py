@@ -14,8 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from . import checks
-from .grasp import GraspRectangle, polygon_mask
+from .. import checks
+from ..grasp import GraspRectangle, polygon_mask
 
 GATES = {1: "gate 1 (fine, H/4)", 2: "gate 2 (coarse, H/8)"}
 

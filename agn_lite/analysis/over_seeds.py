@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
-from .metrics import STANDARD_KEY
+from ..errors import InputError
+from ..metrics import STANDARD_KEY
 
 
 def spread(values) -> dict:
