@@ -33,8 +33,8 @@ from .evaluate import evaluate_model
 from .grasp import Grasp
 from .images import shrink_for_network
 from .inference import GraspDetector
+from .lessons.figures import depth_to_rgb, draw_grasps
 from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
-from .plotting import depth_to_rgb, draw_grasps
 from .reproduce import reproduce
 from .splits import split_description
 from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset

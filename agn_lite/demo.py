@@ -41,9 +41,9 @@ from .data import preprocess
 from .environment import quick
 from .errors import InputError
 from .inference import GraspDetector, network_stride, pad_to_stride
-from .interactive import attention_explorer, metric_explorer
-from .lesson_data import collect, held_out_dataset
-from .plotting import draw_grasps
+from .lessons.examples import collect, held_out_dataset
+from .lessons.explorers import attention_explorer, metric_explorer
+from .lessons.figures import draw_grasps
 from .synthetic import ensure_dataset
 from .upload import ACCEPT, MAX_BYTES, MAX_PIXELS, MIN_SIDE, NETWORK_SIDE, decode_upload, shrink_for_network
 
@@ -127,7 +127,7 @@ def alpha_overlay(image: np.ndarray, alpha: np.ndarray, opacity: float = 0.6, st
     ``stretch=False`` (the page's default): the absolute scale, black at α = 0 (suppressed)
     to yellow at α = 1 (passed), so a dim picture means a gate that passes little.
     ``stretch=True``: colours over α's own range, as notebook 04's explorer can
-    (:func:`agn_lite.plotting.overlay_attention`): the pattern shows, but any difference
+    (:func:`agn_lite.lessons.figures.overlay_attention`): the pattern shows, but any difference
     looks large. Drawn with numpy: no figure to manage.
     """
     height, width = image.shape[:2]

@@ -45,9 +45,9 @@ from .checkpoint import atomic_write, load_model, read_checkpoint, write_json
 from .data import CROPS, GraspDataset
 from .errors import InputError
 from .evaluate import evaluate_model, label_ceiling
-from .lesson_data import collect
+from .lessons.examples import collect
+from .lessons.figures import draw_attention_grid, plot_comparison, plot_history
 from .models import switch_gates
-from .plotting import draw_attention_grid, plot_comparison, plot_history
 from .report import LABELS, markdown_report
 from .synthetic import ensure_dataset
 from .training.device import resolve_device, use_threads

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from agn_lite import lesson_data
 from agn_lite.analysis.alpha import alpha_statistics, inside_mask, rectangles_on_grid
 from agn_lite.cornell import find_cornell_samples
 from agn_lite.data import GraspDataset
 from agn_lite.grasp import GraspRectangle
+from agn_lite.lessons import examples
 from agn_lite.models import AGN, FCN, switch_gates
 
 
@@ -94,17 +94,17 @@ def test_gate_ablations_evaluate_each_setting_and_restore_the_gates(monkeypatch)
         seen.append(active[id(model)])
         return {"accuracy": {"0.25": 0.5 if active[id(model)][0] is None else 0.25}}
 
-    monkeypatch.setattr(lesson_data, "switch_gates", recording_switch)
-    monkeypatch.setattr(lesson_data, "evaluate_model", fake_evaluate)
-    rows = lesson_data.gate_ablations({"A": object(), "B": object()}, dataset=None)
-    assert [r[0] for r in rows] == [label for label, _, _ in lesson_data.GATE_ABLATIONS]
-    assert seen[::2] == [(mode, gates) for _, mode, gates in lesson_data.GATE_ABLATIONS]
+    monkeypatch.setattr(examples, "switch_gates", recording_switch)
+    monkeypatch.setattr(examples, "evaluate_model", fake_evaluate)
+    rows = examples.gate_ablations({"A": object(), "B": object()}, dataset=None)
+    assert [r[0] for r in rows] == [label for label, _, _ in examples.GATE_ABLATIONS]
+    assert seen[::2] == [(mode, gates) for _, mode, gates in examples.GATE_ABLATIONS]
     assert rows[0] == ["as trained (both gates attend)", 50.0, 50.0] and rows[1][1:] == [25.0, 25.0]
     assert active == {}  # every switch undone
 
 
 def test_reproduced_gate_ablations_read_the_shipped_run():
-    rows = {r[0]: r[1:] for r in lesson_data.reproduced_gate_ablations()}
+    rows = {r[0]: r[1:] for r in examples.reproduced_gate_ablations()}
     assert set(rows) == {f"{m}_seed{s}" for m in ("agn", "agn+att") for s in (0, 1, 2)}  # gated runs only
     assert rows["agn_seed0"][:3] == pytest.approx([88.0, 66.0, 36.0])  # README: 88 -> 66% (mean), 36% (ones)
     assert rows["agn_seed0"][3:] == pytest.approx([0.36, 0.50], abs=0.005)

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from agn_lite import exercises, selfcheck
 from agn_lite.grasp import polygon_mask, wrap_angle
+from agn_lite.lessons import exercises
+from agn_lite.lessons.exercises import selfcheck
 from agn_lite.metrics import is_correct
 from agn_lite.models import AGN, count_parameters
 
@@ -301,7 +302,7 @@ def test_single_run_gap_explains_with_the_shipped_seeds(capsys):
 
 
 def test_gate_that_matters_reads_its_answer_from_the_ablation_table(capsys):
-    from agn_lite.lesson_data import GATE_ABLATIONS
+    from agn_lite.lessons.examples import GATE_ABLATIONS
 
     accuracy = {"attend": 96.0, (1,): 52.0, (2,): 32.0}  # the shipped AGN's (notebook 04, section 5)
     rows = [

@@ -12,11 +12,11 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from agn_lite import interactive, lesson_data, plotting  # noqa: E402
 from agn_lite.analysis.alpha import attention_maps  # noqa: E402
 from agn_lite.errors import InputError  # noqa: E402
-from agn_lite.exercises import check_iou  # noqa: E402
 from agn_lite.grasp import Grasp  # noqa: E402
+from agn_lite.lessons import examples, explorers, figures  # noqa: E402
+from agn_lite.lessons.exercises import check_iou  # noqa: E402
 from agn_lite.models import FCN, switch_gates  # noqa: E402
 
 IMAGE = np.zeros((100, 120, 3), np.uint8)
@@ -25,28 +25,28 @@ RECTS = [GRASP.to_rectangle()]
 
 # (case id, call, what the one line must contain)
 CASES = [
-    ("grasp-on-none", lambda: plotting.draw_grasp(None, GRASP), ["draw_grasp: image", "expected an image array"]),
-    ("grasp-on-path", lambda: plotting.draw_grasp("pcd0100r.png", GRASP), ["got the path", "load_rgb"]),
-    ("pair-on-list", lambda: plotting.draw_grasp_pair([[1, 2]], GRASP), ["draw_grasp_pair: image"]),
-    ("labels-none", lambda: plotting.draw_labels(IMAGE, []), ["draw_labels: positives", "at least one"]),
-    ("draw-grasps-none", lambda: plotting.draw_grasps(None, []), ["draw_grasps: rgb"]),
-    ("explorer-on-path", lambda: interactive.grasp_explorer("photo.png", GRASP), ["grasp_explorer: image", "path"]),
-    ("maps-no-rectangles", lambda: interactive.maps_explorer(IMAGE, []), ["maps_explorer: rectangles", "empty"]),
-    ("maps-none", lambda: interactive.maps_explorer(IMAGE, None), ["maps_explorer: rectangles", "got None"]),
-    ("crop-none", lambda: lesson_data.augmented_crop(None, RECTS), ["augmented_crop: image"]),
-    ("crop-no-rectangles", lambda: lesson_data.augmented_crop(IMAGE, []), ["augmented_crop: rectangles"]),
-    ("collect-no-indices", lambda: lesson_data.collect({"FCN": FCN()}, None, indices=[]), ["collect: indices"]),
-    ("collect-no-models", lambda: lesson_data.collect({}, None), ["collect: models", "empty dict"]),
-    ("explorer-fcn", lambda: interactive.attention_explorer(FCN(), None), ["attention_explorer", "expected an AGN"]),
-    ("summary-fcn", lambda: lesson_data.attention_summary(FCN(), None), ["attention_summary: model", "FCN"]),
-    ("alpha-scales-fcn", lambda: plotting.draw_alpha_scales(FCN(), None), ["draw_alpha_scales: model"]),
-    ("histograms-fcn", lambda: plotting.plot_alpha_histograms(FCN(), None), ["plot_alpha_histograms: model"]),
+    ("grasp-on-none", lambda: figures.draw_grasp(None, GRASP), ["draw_grasp: image", "expected an image array"]),
+    ("grasp-on-path", lambda: figures.draw_grasp("pcd0100r.png", GRASP), ["got the path", "load_rgb"]),
+    ("pair-on-list", lambda: figures.draw_grasp_pair([[1, 2]], GRASP), ["draw_grasp_pair: image"]),
+    ("labels-none", lambda: figures.draw_labels(IMAGE, []), ["draw_labels: positives", "at least one"]),
+    ("draw-grasps-none", lambda: figures.draw_grasps(None, []), ["draw_grasps: rgb"]),
+    ("explorer-on-path", lambda: explorers.grasp_explorer("photo.png", GRASP), ["grasp_explorer: image", "path"]),
+    ("maps-no-rectangles", lambda: explorers.maps_explorer(IMAGE, []), ["maps_explorer: rectangles", "empty"]),
+    ("maps-none", lambda: explorers.maps_explorer(IMAGE, None), ["maps_explorer: rectangles", "got None"]),
+    ("crop-none", lambda: examples.augmented_crop(None, RECTS), ["augmented_crop: image"]),
+    ("crop-no-rectangles", lambda: examples.augmented_crop(IMAGE, []), ["augmented_crop: rectangles"]),
+    ("collect-no-indices", lambda: examples.collect({"FCN": FCN()}, None, indices=[]), ["collect: indices"]),
+    ("collect-no-models", lambda: examples.collect({}, None), ["collect: models", "empty dict"]),
+    ("explorer-fcn", lambda: explorers.attention_explorer(FCN(), None), ["attention_explorer", "expected an AGN"]),
+    ("summary-fcn", lambda: examples.attention_summary(FCN(), None), ["attention_summary: model", "FCN"]),
+    ("alpha-scales-fcn", lambda: figures.draw_alpha_scales(FCN(), None), ["draw_alpha_scales: model"]),
+    ("histograms-fcn", lambda: figures.plot_alpha_histograms(FCN(), None), ["plot_alpha_histograms: model"]),
     ("gates-off-fcn", lambda: switch_gates(FCN(), "ones", 1).__enter__(), ["switch_gates", "expected an AGN"]),
     ("alpha-maps-fcn", lambda: attention_maps(FCN(), np.zeros((3, 64, 64), np.float32)), ["attention_maps: model"]),
-    ("sweep-empty", lambda: plotting.plot_jaccard_sweep({}), ["plot_jaccard_sweep: results", "empty dict"]),
-    ("history-empty", lambda: plotting.plot_history({}), ["plot_history: histories"]),
-    ("seed-spread-empty", lambda: plotting.plot_seed_spread({}), ["plot_seed_spread: accuracies"]),
-    ("ablations-empty", lambda: lesson_data.gate_ablations({}, None), ["gate_ablations: models"]),
+    ("sweep-empty", lambda: figures.plot_jaccard_sweep({}), ["plot_jaccard_sweep: results", "empty dict"]),
+    ("history-empty", lambda: figures.plot_history({}), ["plot_history: histories"]),
+    ("seed-spread-empty", lambda: figures.plot_seed_spread({}), ["plot_seed_spread: accuracies"]),
+    ("ablations-empty", lambda: examples.gate_ablations({}, None), ["gate_ablations: models"]),
 ]
 
 
@@ -67,8 +67,8 @@ def test_a_view_whose_first_draw_fails_shows_its_own_error(monkeypatch, capsys):
     def broken(self, **values):
         raise ValueError("the grasp is outside the image")
 
-    monkeypatch.setattr(interactive.GraspExplorer, "update", broken)
-    view = interactive.grasp_explorer(IMAGE, GRASP)
+    monkeypatch.setattr(explorers.GraspExplorer, "update", broken)
+    view = explorers.grasp_explorer(IMAGE, GRASP)
     bundle = view._repr_mimebundle_()
     assert "image/png" not in bundle and "savefig" not in bundle["text/plain"]
     assert bundle["text/plain"] == "GraspExplorer could not draw: ValueError: the grasp is outside the image"

@@ -76,7 +76,7 @@ def test_doctor_is_mentioned_in_the_first_lesson():
 
 
 @pytest.fixture(scope="module")
-def lesson_data():
+def synthetic_set():
     """Generate the synthetic set once, before the first notebook (not inside its time budget)."""
     return ensure_dataset(progress=False)
 
@@ -124,7 +124,7 @@ def execute(path: Path, workdir: Path, monkeypatch, replace: tuple[str, str] | N
     + [(NOTEBOOK_DIR / "03_fcn_vs_attention.ipynb", ("TRAIN = False", "TRAIN = True"))],
     ids=ids(NOTEBOOKS) + ["03-training-path"],
 )
-def test_runs_top_to_bottom_in_quick_mode(path, replace, tmp_path, monkeypatch, lesson_data):
+def test_runs_top_to_bottom_in_quick_mode(path, replace, tmp_path, monkeypatch, synthetic_set):
     nb, seconds = execute(path, tmp_path, monkeypatch, replace)
     images, errors, warnings = 0, [], []
     for i, cell in enumerate(nb.cells):

@@ -1,4 +1,4 @@
-"""Every figure of agn_lite.plotting, drawn on the Agg backend: what it drew, not just that it ran."""
+"""Every figure of agn_lite.lessons.figures, drawn on the Agg backend: what it drew, not just that it ran."""
 
 import inspect
 import math
@@ -14,8 +14,8 @@ import pytest
 import torch
 from matplotlib.colors import to_rgba
 
-from agn_lite import plotting
 from agn_lite.grasp import Grasp
+from agn_lite.lessons import figures
 from agn_lite.maps import draw_maps, encode
 from agn_lite.models import AGN
 from agn_lite.paper import TABLE_I
@@ -51,23 +51,23 @@ def agn():
 
 def test_draw_grasps_paints_the_rectangle_into_a_copy():
     rgb = np.zeros((100, 120, 3), np.uint8)
-    out = plotting.draw_grasps(rgb, [Grasp(60, 50, 0.0, 40, 20)])
+    out = figures.draw_grasps(rgb, [Grasp(60, 50, 0.0, 40, 20)])
     assert rgb.max() == 0 and out.shape == rgb.shape  # the input is left alone
-    painted = np.argwhere((out == plotting.PRED_RGB).all(axis=2))
+    painted = np.argwhere((out == figures.PRED_RGB).all(axis=2))
     assert len(painted) > 100
     assert painted[:, 1].min() == pytest.approx(40, abs=2) and painted[:, 1].max() == pytest.approx(80, abs=2)
     assert painted[:, 0].min() == pytest.approx(40, abs=2) and painted[:, 0].max() == pytest.approx(60, abs=2)
     jaw, opening = out[50, 38:43], out[38:43, 60]  # across the jaw p1 -> p2 (thick) and an opening edge (thin)
-    assert (jaw == plotting.PRED_RGB).all(axis=1).sum() == 5
+    assert (jaw == figures.PRED_RGB).all(axis=1).sum() == 5
     assert opening[2] / np.linalg.norm(opening[2]) == pytest.approx(
-        np.divide(plotting.PRED_RGB, np.linalg.norm(plotting.PRED_RGB)), abs=0.01
+        np.divide(figures.PRED_RGB, np.linalg.norm(figures.PRED_RGB)), abs=0.01
     )
 
 
 def test_plot_rectangles_draws_outline_and_two_jaws_each():
     _, ax = plt.subplots()
     rects = [Grasp(50, 50, 0.0, 40, 20), Grasp(80, 60, 1.0, 30, 10).to_rectangle()]
-    plotting.plot_rectangles(ax, rects, color="red", label="labels", linewidth=2)
+    figures.plot_rectangles(ax, rects, color="red", label="labels", linewidth=2)
     assert len(ax.lines) == 6  # per rectangle: the closed outline and the two jaw plates
     outline, jaws = ax.lines[0], ax.lines[1:3]
     corners = rects[0].to_rectangle().corners
@@ -81,7 +81,7 @@ def test_plot_rectangles_draws_outline_and_two_jaws_each():
 
 
 def test_draw_grasp_labels_corners_and_zooms():
-    ax = plotting.draw_grasp(np.zeros((200, 300, 3), np.uint8), Grasp(150, 100, math.radians(30), 60, 20), zoom=80)
+    ax = figures.draw_grasp(np.zeros((200, 300, 3), np.uint8), Grasp(150, 100, math.radians(30), 60, 20), zoom=80)
     arrow, *labels = ax.texts  # the opening arrow p0 -> p1 (an annotation), then the corner labels
     assert arrow.arrow_patch is not None and arrow.xy == pytest.approx(
         Grasp(150, 100, math.radians(30), 60, 20).to_rectangle().corners[1]
@@ -89,11 +89,11 @@ def test_draw_grasp_labels_corners_and_zooms():
     assert [t.get_text() for t in labels] == [" p0", " p1", " p2", " p3"]
     assert ax.get_xlim() == pytest.approx((110, 190)) and ax.get_ylim() == pytest.approx((140, 60))
     assert "angle 30 deg" in ax.get_title() and "width 60 px" in ax.get_title()
-    assert len(ax.images) == 1 and len(lines_of(ax, plotting.GT_COLOUR)) == 3
+    assert len(ax.images) == 1 and len(lines_of(ax, figures.GT_COLOUR)) == 3
 
 
 def test_draw_grasp_pair_shows_the_close_up_square():
-    fig = plotting.draw_grasp_pair(np.zeros((480, 640, 3), np.uint8), Grasp(300, 200, 0.0, 40, 20))
+    fig = figures.draw_grasp_pair(np.zeros((480, 640, 3), np.uint8), Grasp(300, 200, 0.0, 40, 20))
     whole, close = fig.axes
     dotted = [line for line in whole.lines if line.get_linestyle() == ":"]
     assert len(dotted) == 1 and np.ptp(dotted[0].get_xdata()) == pytest.approx(120)  # 3 x the larger side
@@ -103,12 +103,12 @@ def test_draw_grasp_pair_shows_the_close_up_square():
 def test_draw_labels_keeps_positives_and_negatives_apart_close_up():
     positives = [Grasp(300, 200, 0.0, 40, 20), Grasp(320, 210, 0.5, 30, 20)]
     negatives = [Grasp(310, 190, 1.2, 60, 20).to_rectangle()]
-    fig = plotting.draw_labels(np.zeros((480, 640, 3), np.uint8), positives, negatives, margin=10)
+    fig = figures.draw_labels(np.zeros((480, 640, 3), np.uint8), positives, negatives, margin=10)
     whole, good, bad = fig.axes
     assert len(whole.lines) == 1 and whole.lines[0].get_linestyle() == ":"  # the close-ups' square, no rectangle
-    assert len(lines_of(good, plotting.GT_COLOUR)) == 6 and not lines_of(good, plotting.FAIL_COLOUR)
-    assert len(lines_of(bad, plotting.FAIL_COLOUR)) == 3 and not lines_of(bad, plotting.GT_COLOUR)
-    default = inspect.signature(plotting.plot_rectangles).parameters["linewidth"].default
+    assert len(lines_of(good, figures.GT_COLOUR)) == 6 and not lines_of(good, figures.FAIL_COLOUR)
+    assert len(lines_of(bad, figures.FAIL_COLOUR)) == 3 and not lines_of(bad, figures.GT_COLOUR)
+    default = inspect.signature(figures.plot_rectangles).parameters["linewidth"].default
     assert good.lines[0].get_linewidth() < default  # thinner than plot_rectangles' default: many rectangles
     corners = np.concatenate([g.to_rectangle().corners for g in positives] + [negatives[0].corners])
     x0, x1 = corners[:, 0].min(), corners[:, 0].max()
@@ -126,7 +126,7 @@ def test_draw_labels_keeps_positives_and_negatives_apart_close_up():
 def test_show_maps_panels_and_colour_ranges():
     rect = Grasp(50, 50, 0.4, 40, 20).to_rectangle()
     q, angle, width = draw_maps([rect], (100, 100))
-    axes = plotting.show_maps(q, angle, width, rgb=np.zeros((100, 100, 3), np.uint8), title="gt")
+    axes = figures.show_maps(q, angle, width, rgb=np.zeros((100, 100, 3), np.uint8), title="gt")
     assert [ax.get_title() for ax in axes] == ["gt image", "gt quality", "gt angle (deg)", "gt width (px)"]
     assert [ax.images[0].get_clim() for ax in axes[1:]] == [(0, 1), (-90, 90), (0, 150)]
     assert np.nanmax(axes[2].images[0].get_array()) == pytest.approx(math.degrees(0.4), abs=1e-3)
@@ -137,33 +137,33 @@ def test_show_maps_panels_and_colour_ranges():
 def test_show_maps_greys_out_angle_and_width_where_there_is_no_grasp():
     rect = Grasp(50, 50, 0.0, 40, 20).to_rectangle()  # angle 0: the same number as the filler outside
     q, angle, width = draw_maps([rect], (100, 100))
-    axes = plotting.show_maps(q, angle, width)
+    axes = figures.show_maps(q, angle, width)
     for ax in axes[1:]:
         shown = ax.images[0]
         assert np.array_equal(np.ma.getmaskarray(shown.get_array()), q == 0)  # masked exactly outside
-        assert shown.get_cmap().get_bad() == pytest.approx(to_rgba(plotting.NO_GRASP))
+        assert shown.get_cmap().get_bad() == pytest.approx(to_rgba(figures.NO_GRASP))
         assert "no grasp" in ax.get_xlabel()
     assert axes[1].images[0].get_cmap().name.startswith("twilight")  # cyclic: -90 and +90 deg look alike
-    raw = plotting.show_maps(q, angle, width, masked=False)
+    raw = figures.show_maps(q, angle, width, masked=False)
     assert not np.ma.getmaskarray(raw[1].images[0].get_array()).any() and raw[1].get_xlabel() == ""
 
 
 def test_show_targets_masks_cos_sin_width_and_says_what_they_hold_there():
     q, angle, width = draw_maps([Grasp(50, 50, 0.7, 40, 20).to_rectangle()], (100, 100))
-    axes = plotting.show_targets(encode(q, angle, width))
+    axes = figures.show_targets(encode(q, angle, width))
     assert [ax.get_title() for ax in axes] == ["quality", "cos 2θ", "sin 2θ", "width / 150"]
     assert [ax.images[0].get_clim() for ax in axes] == [(0, 1), (-1, 1), (-1, 1), (0, 1)]
     assert [ax.get_xlabel() for ax in axes[1:]] == [f"grey: q = 0, target {v} there" for v in (1, 0, 0)]
     assert np.array_equal(np.ma.getmaskarray(axes[1].images[0].get_array()), q == 0)
     assert np.nanmax(axes[1].images[0].get_array()) == pytest.approx(math.cos(1.4), abs=1e-5)
-    raw = plotting.show_targets(encode(q, angle, width), masked=False)
+    raw = figures.show_targets(encode(q, angle, width), masked=False)
     assert raw[1].images[0].get_array()[0, 0] == 1 and raw[1].get_xlabel() == ""  # the stored cos 2θ outside
 
 
 def test_show_quality_maps_counts_positive_pixels():
     rects = [Grasp(50, 50, 0.0, 30, 10).to_rectangle()]
     whole, third = (draw_maps(rects, (100, 100), shrink=s)[0] for s in (1.0, 1 / 3))
-    fig = plotting.show_quality_maps(np.zeros((100, 100, 3), np.uint8), rects, {"whole": whole, "third": third})
+    fig = figures.show_quality_maps(np.zeros((100, 100, 3), np.uint8), rects, {"whole": whole, "third": third})
     titles = [ax.get_title() for ax in fig.axes]
     assert titles == ["crop + rectangles", f"whole: {int(whole.sum())} pixels", f"third: {int(third.sum())} pixels"]
     assert int(third.sum()) < int(whole.sum()) / 2
@@ -179,7 +179,7 @@ def test_show_augmentations_draws_fresh_crops_kept_to_their_frame():
         return torch.from_numpy(x), torch.zeros(4, 64, 64), torch.from_numpy(corners.astype(np.float32))
 
     dataset = type("Draws", (), {"__getitem__": lambda self, i: item(i)})()
-    fig = plotting.show_augmentations(dataset, index=2, count=3)
+    fig = figures.show_augmentations(dataset, index=2, count=3)
     assert calls == [2, 2, 2] and len(fig.axes) == 6
     top = fig.axes[0]
     assert top.get_xlim() == (-0.5, 63.5) and top.get_ylim() == (63.5, -0.5)  # not widened by the rectangle
@@ -189,7 +189,7 @@ def test_show_augmentations_draws_fresh_crops_kept_to_their_frame():
 def test_draw_maps_view_dashes_the_shrunk_centres():
     rects = [Grasp(100, 110, 0.0, 60, 30).to_rectangle(), Grasp(140, 90, 0.5, 40, 20).to_rectangle()]
     maps = draw_maps(rects, (224, 224), shrink=0.5)
-    fig = plotting.draw_maps_view(np.zeros((224, 224, 3), np.uint8), rects, maps, 0.5)
+    fig = figures.draw_maps_view(np.zeros((224, 224, 3), np.uint8), rects, maps, 0.5)
     crop_ax = fig.axes[0]
     dashed = [line for line in crop_ax.lines if line.get_linestyle() == "--"]
     assert len(dashed) == 2 and np.ptp(dashed[0].get_xdata()) == pytest.approx(30)  # half of the 60 px opening
@@ -198,9 +198,9 @@ def test_draw_maps_view_dashes_the_shrunk_centres():
 
 def test_to_display_stretches_to_0_1():
     x = np.random.default_rng(0).normal(size=(4, 8, 6)).astype(np.float32)
-    image = plotting.to_display(x)
+    image = figures.to_display(x)
     assert image.shape == (8, 6, 3) and image.min() == 0 and image.max() == 1
-    grey = plotting.to_display(x[3:])
+    grey = figures.to_display(x[3:])
     assert grey.shape == (8, 6, 3) and np.all(grey[..., 0] == grey[..., 2])
 
 
@@ -218,29 +218,29 @@ def history(per_epoch, epochs=3, batch_size=8):
 
 
 def test_plot_history_counts_training_batches():
-    axes = plotting.plot_history({"AGN": history(10), "GG-CNN": history(4, epochs=2)})
+    axes = figures.plot_history({"AGN": history(10), "GG-CNN": history(4, epochs=2)})
     assert len(axes) == 3 and [len(ax.lines) for ax in axes] == [2, 2, 2]
     assert list(axes[1].lines[0].get_xdata()) == [10, 20, 30] and list(axes[1].lines[1].get_xdata()) == [4, 8]
     assert list(axes[1].lines[0].get_ydata()) == pytest.approx([10, 20, 30])  # accuracy in %
     assert list(axes[2].lines[0].get_ydata()) == pytest.approx([0.05, 0.10, 0.15])
     assert axes[0].get_yscale() == "log" and axes[0].get_xlabel() == "training batches (of 8 crops)"
     assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["AGN", "GG-CNN"]
-    mixed = plotting.plot_history({"a": history(10), "b": history(10, batch_size=4)})
+    mixed = figures.plot_history({"a": history(10), "b": history(10, batch_size=4)})
     assert mixed[0].get_xlabel() == "training batches"
 
 
 def test_plot_comparison_one_row_per_image_one_column_per_model():
     data = image_data()
     truth_maps = [encode(*draw_maps(t, (224, 224))) for t in data.truths]  # a "model" that outputs the labels
-    axes = plotting.plot_comparison(data.images, data.truths, {"A": truth_maps, "B": truth_maps})
+    axes = figures.plot_comparison(data.images, data.truths, {"A": truth_maps, "B": truth_maps})
     assert axes.shape == (3, 3)
     assert [ax.get_title() for ax in axes[0]] == [
         "image + ground truth",
         "A: quality + best grasp",
         "B: quality + best grasp",
     ]
-    assert len(lines_of(axes[0][0], plotting.GT_COLOUR)) == 3
-    assert len(lines_of(axes[1][1], plotting.PRED_COLOUR)) == 3  # the best grasp, found in the quality map
+    assert len(lines_of(axes[0][0], figures.GT_COLOUR)) == 3
+    assert len(lines_of(axes[1][1], figures.PRED_COLOUR)) == 3  # the best grasp, found in the quality map
 
 
 # --- notebook 04 --------------------------------------------------------------------------
@@ -250,15 +250,15 @@ def test_overlay_attention_colour_range():
     _, ax = plt.subplots()
     alpha = np.linspace(0.4, 0.6, 16, dtype=np.float32).reshape(4, 4)
     image = np.zeros((32, 32, 3), np.uint8)
-    assert plotting.overlay_attention(ax, image, alpha, 0.3, "a").get_clim() == (0.0, 1.0)
-    shown = plotting.overlay_attention(ax, image, alpha, 0.3, "a", stretch=True)
+    assert figures.overlay_attention(ax, image, alpha, 0.3, "a").get_clim() == (0.0, 1.0)
+    shown = figures.overlay_attention(ax, image, alpha, 0.3, "a", stretch=True)
     assert shown.get_clim() == pytest.approx((0.4, 0.6)) and shown.get_array().shape == (32, 32)
     assert shown.get_alpha() == 0.3 and ax.get_title() == "a"
-    flat = plotting.overlay_attention(ax, image, np.full((4, 4), 1.0), stretch=True).get_clim()
+    flat = figures.overlay_attention(ax, image, np.full((4, 4), 1.0), stretch=True).get_clim()
     assert flat == (0.0, 1.0)  # a constant map (a gate switched off) has nothing to stretch: it stays on 0..1
     nearly = np.full((4, 4), 1.0, np.float32)
     nearly[0, 0] = 0.9996
-    assert plotting.overlay_attention(ax, image, nearly, stretch=True).get_clim() == (0.0, 1.0)
+    assert figures.overlay_attention(ax, image, nearly, stretch=True).get_clim() == (0.0, 1.0)
 
 
 def colorbar_texts(fig):
@@ -270,7 +270,7 @@ def colorbar_texts(fig):
 
 def test_draw_attention_grid_one_model_and_two(agn):
     data = image_data()
-    fig = plotting.draw_attention_grid(agn, data, count=2)
+    fig = figures.draw_attention_grid(agn, data, count=2)
     panels = fig.axes[:6]
     assert len(fig.axes) == 6 + 4  # 2 rows x 3 panels, a colorbar per alpha map
     assert [ax.get_title() for ax in panels] == [
@@ -282,7 +282,7 @@ def test_draw_attention_grid_one_model_and_two(agn):
         "alpha1: gate 1 (fine, H/4)",
     ]
     assert panels[1].images[1].get_clim() != (0.0, 1.0)  # stretched by default
-    fig = plotting.draw_attention_grid({"AGN": agn, "AGN+att": agn}, data, count=5, opacity=0.5, stretch=False)
+    fig = figures.draw_attention_grid({"AGN": agn, "AGN+att": agn}, data, count=5, opacity=0.5, stretch=False)
     panels = [ax for ax in fig.axes if ax.get_title()]
     assert len(panels) == 3 * 5 and panels[3].get_title() == "AGN+att alpha2: gate 2 (coarse, H/8)"
     assert all(
@@ -296,7 +296,7 @@ def test_draw_attention_grid_numbers_inside_and_elsewhere(agn):
     from agn_lite.analysis.alpha import alpha_inside_outside, attention_maps
 
     data = image_data()
-    fig = plotting.draw_attention_grid({"AGN": agn, "B": agn}, data, count=1, stretch=False, numbers=True)
+    fig = figures.draw_attention_grid({"AGN": agn, "B": agn}, data, count=1, stretch=False, numbers=True)
     titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
     inside, elsewhere = alpha_inside_outside(attention_maps(agn, data.inputs[0])[1][2], data.truths[0], (224, 224))
     assert titles[1] == f"AGN\nalpha2, gate 2 (coarse, H/8)\ninside {inside:.2f}, elsewhere {elsewhere:.2f}"
@@ -307,7 +307,7 @@ def test_draw_alpha_scales_absolute_and_stretched(agn):
     from agn_lite.analysis.alpha import attention_maps
 
     data = image_data()
-    fig = plotting.draw_alpha_scales(agn, data, index=1)
+    fig = figures.draw_alpha_scales(agn, data, index=1)
     alphas = attention_maps(agn, data.inputs[1])[1]
     panels = fig.axes[:5]
     assert len(fig.axes) == 5 + 4  # the image, 4 alpha panels, a colour bar each
@@ -319,7 +319,7 @@ def test_draw_alpha_scales_absolute_and_stretched(agn):
         lo, hi = (alpha.min(), alpha.max()) if stretch else (0.0, 1.0)
         assert shown.get_clim() == pytest.approx((lo, hi))
         assert ax.get_title().startswith(f"alpha{gate} ({alpha.shape[1]}x{alpha.shape[0]})")
-        assert ("stretched" in ax.get_title()) == stretch and len(lines_of(ax, plotting.GT_COLOUR)) == 3
+        assert ("stretched" in ax.get_title()) == stretch and len(lines_of(ax, figures.GT_COLOUR)) == 3
 
 
 def test_draw_gate_ablations_rows_columns_and_raw_quality(agn):
@@ -328,10 +328,10 @@ def test_draw_gate_ablations_rows_columns_and_raw_quality(agn):
     from agn_lite.models import switch_gates
 
     data = image_data()
-    fig = plotting.draw_gate_ablations({"AGN": agn, "again": agn}, data, index=2)
+    fig = figures.draw_gate_ablations({"AGN": agn, "again": agn}, data, index=2)
     panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
     assert len(panels) == 2 * 4 and panels[4].get_title() == "again: image 2 + labels"
-    for (title, mode), ax in zip(plotting.ABLATION_PANELS, panels[1:4]):
+    for (title, mode), ax in zip(figures.ABLATION_PANELS, panels[1:4]):
         with switch_gates(agn, mode, 1, 2):
             q = decode(*attention_maps(agn, data.inputs[2])[0])[0]
         assert np.allclose(ax.images[0].get_array(), q)  # the raw map, not clipped
@@ -342,7 +342,7 @@ def test_draw_gate_ablations_rows_columns_and_raw_quality(agn):
 
 
 def test_plot_alpha_histograms(agn):
-    axes = plotting.plot_alpha_histograms(agn, image_data())
+    axes = figures.plot_alpha_histograms(agn, image_data())
     assert [ax.get_title() for ax in axes] == [
         "alpha2, gate 2 (coarse, H/8): 3 images",
         "alpha1, gate 1 (fine, H/4): 3 images",
@@ -355,7 +355,7 @@ def test_plot_alpha_histograms(agn):
 def test_draw_attention_view_titles_and_ranges():
     alpha = np.ones((28, 28))  # gate 2 switched off
     quality = np.zeros((224, 224))
-    fig = plotting.draw_attention_view(
+    fig = figures.draw_attention_view(
         np.zeros((224, 224, 3), np.uint8),
         [],
         alpha,
@@ -375,7 +375,7 @@ def test_draw_attention_view_titles_and_ranges():
         "quality + best grasp (gate 2 off)",
         "quality change vs all gates on",
     ]
-    assert panels[3].images[0].get_clim() == (-0.5, 0.5) and len(lines_of(panels[2], plotting.PRED_COLOUR)) == 3
+    assert panels[3].images[0].get_clim() == (-0.5, 0.5) and len(lines_of(panels[2], figures.PRED_COLOUR)) == 3
     # alpha = 1 everywhere is shown as constant: on 0..1, no "+1" offset over the title, no +-0.0004 ticks
     assert panels[1].images[1].get_clim() == (0.0, 1.0)
     alpha_bar = colorbar_texts(fig)[0]
@@ -387,7 +387,7 @@ def test_draw_attention_view_titles_and_ranges():
 
 
 def test_plot_jaccard_sweep_measured_solid_paper_dashed():
-    ax = plotting.plot_jaccard_sweep(
+    ax = figures.plot_jaccard_sweep(
         {"AGN here": {"0.30": 0.8, "0.25": 0.9}}, {k: v for k, v in TABLE_I.items() if "AGN" in k or "GG-CNN" in k}
     )
     measured, *paper = ax.lines
@@ -410,12 +410,10 @@ def test_draw_metric_view_bars_and_verdicts():
     truths = [[Grasp(100, 100, 0, 60, 30).to_rectangle()] for _ in range(6)]
     grasps = [[Grasp(100 + 10 * k, 100, 0, 60, 30)] for k in range(6)]
     results = [(k < 4, 1 - 0.2 * k if k < 5 else 0.0, f"reason {k}") for k in range(6)]
-    fig = plotting.draw_metric_view(
-        "AGN", [np.zeros((224, 224, 3), np.uint8)] * 6, truths, grasps, results, 0.3, show=5
-    )
+    fig = figures.draw_metric_view("AGN", [np.zeros((224, 224, 3), np.uint8)] * 6, truths, grasps, results, 0.3, show=5)
     bars = fig.axes[0]
     assert len(bars.patches) == 6 and [p.get_height() for p in bars.patches] == pytest.approx([r[1] for r in results])
-    passed = [p.get_facecolor() == to_rgba(plotting.PASS_COLOUR) for p in bars.patches]
+    passed = [p.get_facecolor() == to_rgba(figures.PASS_COLOUR) for p in bars.patches]
     assert passed == [True] * 4 + [False] * 2
     assert "accuracy 66.7%" in bars.get_title() and bars.lines[-1].get_ydata()[0] == 0.3  # the threshold line
     assert len(fig.axes) == 1 + 5 and fig.axes[5].get_title() == "image 4: FAIL\nreason 4"
@@ -429,7 +427,7 @@ def test_draw_metric_view_bars_and_verdicts():
 def test_draw_metric_view_explains_no_mark_that_is_not_there():
     truths = [[Grasp(100, 100, 0, 60, 30).to_rectangle()]] * 2
     results = [(True, 0.9, "fine"), (False, 0.1, "too little")]
-    fig = plotting.draw_metric_view("FCN", [np.zeros((224, 224, 3), np.uint8)] * 2, truths, [[]] * 2, results, 0.25)
+    fig = figures.draw_metric_view("FCN", [np.zeros((224, 224, 3), np.uint8)] * 2, truths, [[]] * 2, results, 0.25)
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert not any("IoU 0" in t for t in legend) and legend[0] == "Jaccard threshold 0.25"
 
@@ -442,7 +440,7 @@ def test_draw_architecture_reads_channels_and_sizes_off_the_model():
     from agn_lite.models import FCN
 
     agn = AGN().train()
-    fig = plotting.draw_architecture({"AGN": agn, "FCN": FCN()})
+    fig = figures.draw_architecture({"AGN": agn, "FCN": FCN()})
     assert [ax.get_title() for ax in fig.axes] == ["AGN", "FCN"] and agn.training  # its mode is left as it was
     agn_texts, fcn_texts = ([t.get_text() for t in ax.texts] for ax in fig.axes)
     for expected in (
@@ -458,13 +456,13 @@ def test_draw_architecture_reads_channels_and_sizes_off_the_model():
     assert "gate 1: α1\n1 ch · 56×56" in agn_texts and "gate 2: α2\n1 ch · 28×28" in agn_texts
     assert not any("gate 1" in t for t in fcn_texts) and "skip f2: no gate" in fcn_texts
     assert len(fig.axes[0].patches) == 14 and len(fig.axes[1].patches) == 12  # the FCN: no gate boxes
-    small = texts_of(plotting.draw_architecture(AGN("depth"), size=128))
+    small = texts_of(figures.draw_architecture(AGN("depth"), size=128))
     assert "input\n1 ch · 128×128" in small and "gate 1: α1\n1 ch · 32×32" in small
 
 
 def test_plot_seed_spread_a_dot_per_seed_a_bar_per_model():
     accuracies = {"FCN": {0: 74.0, 1: 74.0, 2: 72.0}, "AGN": {0: 82.0, 1: 64.0, 2: 68.0}}
-    ax = plotting.plot_seed_spread(accuracies, n_images=50)
+    ax = figures.plot_seed_spread(accuracies, n_images=50)
     dots = [line for line in ax.lines if line.get_marker() == "o"]
     assert sorted(float(line.get_ydata()[0]) for line in dots) == [64.0, 68.0, 72.0, 74.0, 74.0, 82.0]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["FCN", "AGN"]
@@ -484,7 +482,7 @@ def test_plot_seed_spread_a_dot_per_seed_a_bar_per_model():
 
 def test_budget_plot_has_a_dot_per_run_and_a_mean_per_model():
     from agn_lite.checkpoint import budget_study
-    from agn_lite.plotting import plot_budget
+    from agn_lite.lessons.figures import plot_budget
 
     study = budget_study()
     fig = plot_budget(study)

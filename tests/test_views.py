@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import torch
 
-from agn_lite import interactive, lesson_data
 from agn_lite.cornell import find_cornell_samples
 from agn_lite.data import GraspDataset
 from agn_lite.grasp import Grasp
+from agn_lite.lessons import examples, explorers
 from agn_lite.models import AGN, FCN
 
 from .samples import write_sample
@@ -44,13 +44,13 @@ def test_views_redraw_through_interactive_output(monkeypatch):
         return real(f, controls)
 
     monkeypatch.setattr(widgets, "interactive_output", spy)
-    view = interactive.grasp_explorer(np.zeros((100, 120, 3), np.uint8), Grasp(50, 40, 0.0, 30, 10))
+    view = explorers.grasp_explorer(np.zeros((100, 120, 3), np.uint8), Grasp(50, 40, 0.0, 30, 10))
     assert calls == [["angle", "length", "width", "x", "y"]]
     assert isinstance(view.output, widgets.Output) and view.output in view.widget.children
 
 
 def test_an_explorer_carries_its_figure_for_front_ends_without_widgets():
-    view = interactive.grasp_explorer(np.zeros((100, 120, 3), np.uint8), Grasp(50, 40, 0.0, 30, 10))
+    view = explorers.grasp_explorer(np.zeros((100, 120, 3), np.uint8), Grasp(50, 40, 0.0, 30, 10))
     bundle = view._repr_mimebundle_()
     assert bundle["application/vnd.jupyter.widget-view+json"]["model_id"] == view.widget.model_id
     assert base64.b64decode(bundle["image/png"]).startswith(b"\x89PNG")
@@ -61,7 +61,7 @@ def test_an_explorer_carries_its_figure_for_front_ends_without_widgets():
 
 def test_grasp_explorer_moves_and_wraps():
     image = np.full((480, 640, 3), 200, np.uint8)
-    view = interactive.grasp_explorer(image, Grasp(300, 200, math.radians(20), 60, 30, quality=0.8))
+    view = explorers.grasp_explorer(image, Grasp(300, 200, math.radians(20), 60, 30, quality=0.8))
     assert view.grasp.x == 300 and view.grasp.width == 60
     assert "0.80" in view.vector_text.value and "20.0 deg" in view.vector_text.value
     first_figure, first_text = view.figure, view.vector_text.value
@@ -80,9 +80,9 @@ def test_grasp_explorer_moves_and_wraps():
 
 
 def test_grasp_vector_and_format_table():
-    text = interactive.grasp_vector(Grasp(10, 20, math.radians(-45), 30, 12))
+    text = explorers.grasp_vector(Grasp(10, 20, math.radians(-45), 30, 12))
     assert text == "g~ = (u, v, theta~, w~, q~) = (10.0 px, 20.0 px, -45.0 deg, 30.0 px, -)"
-    table = interactive.format_table(["model", "acc"], [["AGN", 87.54], ["GG-CNN", None], ["x", 0.02]], "cap<")
+    table = explorers.format_table(["model", "acc"], [["AGN", 87.54], ["GG-CNN", None], ["x", 0.02]], "cap<")
     assert "87.5" in table.data and "&ndash;" in table.data and "0.02" in table.data and "cap&lt;" in table.data
 
 
@@ -92,7 +92,7 @@ def test_grasp_vector_and_format_table():
 def test_maps_explorer_shrink_rotation_zoom():
     image = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     rects = [Grasp(320, 240, 0.0, 60, 30).to_rectangle(), Grasp(360, 250, 0.5, 40, 20).to_rectangle()]
-    view = interactive.maps_explorer(image, rects)
+    view = explorers.maps_explorer(image, rects)
     q_third = int((view.maps[0] > 0).sum())
     view.shrink.value = 1.0
     q_all = int((view.maps[0] > 0).sum())
@@ -129,8 +129,8 @@ def painted(tmp_path_factory):
 def test_attention_explorer_gates_and_controls(painted):
     torch.manual_seed(0)
     model = AGN()
-    data = lesson_data.collect({"AGN": model}, painted, indices=[0, 1, 2])
-    view = interactive.attention_explorer(model, data)
+    data = examples.collect({"AGN": model}, painted, indices=[0, 1, 2])
+    view = explorers.attention_explorer(model, data)
     assert set(view.alphas) == {1, 2}
     assert view.alphas[1].shape == (56, 56) and view.alphas[2].shape == (28, 28)  # H/4 and H/8
     assert not np.allclose(view.alphas[1], 1.0)
@@ -167,7 +167,7 @@ def test_attention_explorer_gates_and_controls(painted):
 def test_attention_explorer_stretch(painted):
     torch.manual_seed(0)
     model = AGN()
-    view = interactive.attention_explorer(model, lesson_data.collect({"AGN": model}, painted, indices=[0, 1]))
+    view = explorers.attention_explorer(model, examples.collect({"AGN": model}, painted, indices=[0, 1]))
     stretched = view.figure.axes[1].images[1].get_clim()
     assert stretched == pytest.approx((view.alpha.min(), view.alpha.max()), abs=1e-3)
     view.stretch.value = False
@@ -177,7 +177,7 @@ def test_attention_explorer_stretch(painted):
 def test_attention_explorer_gate_labels_fit_and_raw_quality_is_explained(painted, monkeypatch):
     torch.manual_seed(0)
     model = AGN()
-    view = interactive.attention_explorer(model, lesson_data.collect({"AGN": model}, painted, indices=[0]))
+    view = explorers.attention_explorer(model, examples.collect({"AGN": model}, painted, indices=[0]))
     # The two dropdowns line up, and the widest gate label fits the select (the width less the description's),
     # at about 7 px a character plus 20 px for the arrow; the browser test measures it (test_lessons.py).
     assert view.gate.layout.width == view.image.layout.width
@@ -185,18 +185,18 @@ def test_attention_explorer_gate_labels_fit_and_raw_quality_is_explained(painted
     select_px = px(view.gate.layout.width) - px(view.gate.style.description_width)
     assert select_px >= 7 * max(len(label) for label, _ in view.gate.options) + 20
     raw = Grasp(100, 100, 0.0, 40, 20, quality=1.36)
-    monkeypatch.setattr(interactive, "detect_grasps", lambda *maps: [raw])
+    monkeypatch.setattr(explorers, "detect_grasps", lambda *maps: [raw])
     view.opacity.value = 0.5
     assert "quality 1.36 (above 1: the network's raw output, a regression nothing bounds" in view.info.value
-    monkeypatch.setattr(interactive, "detect_grasps", lambda *maps: [Grasp(100, 100, 0.0, 40, 20, quality=0.8)])
+    monkeypatch.setattr(explorers, "detect_grasps", lambda *maps: [Grasp(100, 100, 0.0, 40, 20, quality=0.8)])
     view.opacity.value = 0.4
     assert "quality 0.80, IoU" in view.info.value
 
 
 def test_attention_explorer_refuses_a_model_without_gates(painted):
-    data = lesson_data.collect({"FCN": FCN()}, painted, indices=[0])
+    data = examples.collect({"FCN": FCN()}, painted, indices=[0])
     with pytest.raises(ValueError, match="expected an AGN"):
-        interactive.attention_explorer(FCN(), data)
+        explorers.attention_explorer(FCN(), data)
 
 
 # --- notebook 05 --------------------------------------------------------------------------
@@ -218,7 +218,7 @@ def metric_data():
 
 
 def test_metric_explorer_jaccard_threshold():
-    view = interactive.metric_explorer(metric_data())
+    view = explorers.metric_explorer(metric_data())
     assert view.jaccard.description == "Jaccard threshold"
     assert view.angle.description == "angle tolerance (deg)"
     assert view.jaccard.continuous_update is False and view.angle.continuous_update is False
@@ -238,7 +238,7 @@ def test_metric_explorer_jaccard_threshold():
 
 
 def test_metric_explorer_angle_tolerance_and_reasons():
-    view = interactive.metric_explorer(metric_data())
+    view = explorers.metric_explorer(metric_data())
     view.jaccard.value = 0.25
     at_30 = view.accuracy["AGN"]
     # image 2 overlaps well (IoU ~0.62) but is turned 40 deg: it fails at 30 deg for the angle ...
@@ -260,4 +260,4 @@ def test_metric_explorer_angle_tolerance_and_reasons():
 
 def test_metric_explorer_needs_grasps():
     with pytest.raises(ValueError, match="collect"):
-        interactive.metric_explorer(SimpleNamespace(images=[], truths=[], grasps={}, ids=[]))
+        explorers.metric_explorer(SimpleNamespace(images=[], truths=[], grasps={}, ids=[]))

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from agn_lite import exercises
 from agn_lite.grasp import wrap_angle
+from agn_lite.lessons import exercises
 
 
 # Exercise 1: the grasp angle from a rectangle's 4 corners.

@@ -5,7 +5,7 @@ Run it from the repository root:  python notebooks/solutions/02_grasp_maps.py
 
 import numpy as np
 
-from agn_lite import exercises
+from agn_lite.lessons import exercises
 from agn_lite.maps import WIDTH_SCALE
 
 

@@ -5,7 +5,7 @@ Run it from the repository root:  python notebooks/solutions/03_fcn_vs_attention
 
 import torch
 
-from agn_lite import exercises
+from agn_lite.lessons import exercises
 from agn_lite.models import AGN, count_parameters
 
 # Exercise 1: parameters of gate2 (f: 24 channels, g: 32 channels, 8 intermediate channels).

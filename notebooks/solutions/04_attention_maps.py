@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 
-from agn_lite import exercises
 from agn_lite.grasp import polygon_mask
+from agn_lite.lessons import exercises
 
 
 # Exercise 1: mean attention inside the ground-truth rectangles and outside them.
@@ -56,9 +56,10 @@ GATE_THAT_COSTS_MORE = 2  # exercise 2: the notebook checks it against section 5
 if __name__ == "__main__" and "--real" not in sys.argv:
     exercises.check_alpha_inside_outside(alpha_inside_outside)
 elif __name__ == "__main__":
-    from agn_lite import checkpoint, lesson_data
+    from agn_lite import checkpoint
+    from agn_lite.lessons import examples
 
     agn, config = checkpoint.load_model(checkpoint.pretrained_path("agn", "rgb"), model="agn")
     supervised = checkpoint.load_model(checkpoint.pretrained_path("agn_att", "rgb"), model="agn")[0]
-    data = lesson_data.collect({"AGN": agn}, lesson_data.held_out_dataset(config), indices=range(12))
+    data = examples.collect({"AGN": agn}, examples.held_out_dataset(config), indices=range(12))
     exercises.check_alpha_inside_outside(alpha_inside_outside, {"AGN": agn, "AGN + att. loss": supervised}, data)

@@ -5,7 +5,7 @@ Run it from the repository root:  python notebooks/solutions/05_evaluation.py
 
 import math
 
-from agn_lite import exercises
+from agn_lite.lessons import exercises
 from agn_lite.metrics import angle_difference, iou
 
 # Exercise 1: IoU of two 60 x 30 px boxes, the second shifted 20 px to the right.

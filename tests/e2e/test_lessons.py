@@ -163,7 +163,7 @@ def test_05_evaluation_jaccard_slider_changes_accuracy(page, jupyter_lab):
         f"every model scores 0% at J > 0.25 ({acc0}): the shipped weights cannot show a threshold effect"
     )
 
-    cell = find_cell(page, "interactive.metric_explorer(")
+    cell = find_cell(page, "explorers.metric_explorer(")
     src0 = _widget_image(cell).get_attribute("src")
 
     # 1) the keyboard, as a student would: 0.25 -> 0.45 (Table I's range)
@@ -220,7 +220,7 @@ def test_04_attention_maps_view_shows_and_redraws(page, jupyter_lab):
     open_and_run(page, lab, "notebooks/04_attention_maps.ipynb")
 
     # the paper-faithful AGN next to the alpha-supervised one: one figure
-    comparison = find_cell(page, "plotting.draw_attention_grid(MODELS")
+    comparison = find_cell(page, "figures.draw_attention_grid(MODELS")
     comparison.scroll_into_view_if_needed()
     _cell_figure(comparison)
 
@@ -234,7 +234,7 @@ def test_04_attention_maps_view_shows_and_redraws(page, jupyter_lab):
     expect(body).to_be_visible()
     assert hint.evaluate("el => el.open")
 
-    cell = find_cell(page, "interactive.attention_explorer(")
+    cell = find_cell(page, "explorers.attention_explorer(")
     img = _widget_image(cell)  # the live view's attention figure
     expect(cell_outputs(cell).locator("img")).to_have_count(1)  # under its controls, no static copy beside it
     expect(cell_outputs(cell).locator(".widget-dropdown")).to_have_count(2)

@@ -3,7 +3,7 @@
 Pure drawing on matplotlib: each function takes images, grasps, maps or histories (and,
 for the attention figures, the AGN whose gates it shows) and either draws on the
 ``Axes`` it is given, returning them, or makes a new figure and returns it. The
-notebooks call them directly, the views of :mod:`agn_lite.interactive` redraw them
+notebooks call them directly, the views of :mod:`agn_lite.lessons.explorers` redraw them
 live, and ``reproduce`` saves them for its report.
 
 ==============================  ========  ================================================
@@ -58,9 +58,9 @@ from .grasp_maps import (
     show_targets,
     to_display,
 )
-from .grasps import draw_grasp, draw_grasp_pair, draw_grasps, draw_labels, plot_rectangles
 from .metric import draw_metric_view, plot_jaccard_sweep
-from .training import draw_architecture, plot_budget, plot_comparison, plot_history, plot_seed_spread
+from .networks import draw_architecture, plot_budget, plot_comparison, plot_history, plot_seed_spread
+from .representation import draw_grasp, draw_grasp_pair, draw_grasps, draw_labels, plot_rectangles
 
 __all__ = [
     "FAIL_COLOUR",

@@ -2,13 +2,13 @@
 
 Each ``check_*`` function takes your answer -- a number or a function, as the exercise
 says -- prints either ``Correct!`` or what is wrong (with a hint), and returns a
-:class:`~agn_lite.selfcheck.Verdict`, true exactly when the answer is right. An unfinished
+:class:`~agn_lite.lessons.exercises.selfcheck.Verdict`, true exactly when the answer is right. An unfinished
 exercise (``None``, ``...``, or a function that still raises ``NotImplementedError``) is
 not an error: the checker prints a hint and the notebook carries on, so it always runs
 top to bottom. Solutions: ``notebooks/solutions/``.
 
-Each checker is a table (an :class:`~agn_lite.selfcheck.Exercise`): the cases, the right
-answer, and the known mistakes with their messages; :func:`agn_lite.selfcheck.check`
+Each checker is a table (an :class:`~agn_lite.lessons.exercises.selfcheck.Exercise`): the cases, the right
+answer, and the known mistakes with their messages; :func:`agn_lite.lessons.exercises.selfcheck.check`
 runs them all the same way.
 """
 

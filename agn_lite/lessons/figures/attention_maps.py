@@ -6,11 +6,11 @@ import cv2
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .. import checks
-from ..analysis.alpha import GATES, alpha_inside_outside, alpha_mask, attention_maps
-from ..maps import decode, detect_grasps
+from ... import checks
+from ...analysis.alpha import GATES, alpha_inside_outside, alpha_mask, attention_maps
+from ...maps import decode, detect_grasps
 from .common import GT_COLOUR, PRED_COLOUR, _colorbar, _off
-from .grasps import plot_rectangles
+from .representation import plot_rectangles
 
 
 def overlay_attention(
@@ -53,7 +53,7 @@ def draw_attention_grid(
 
     ``models`` is one AGN or ``{label: AGN}``, side by side (notebook 04 and ``reproduce``'s
     attention.png: the AGN and the AGN trained with the attention loss). ``data`` holds
-    ``images``, ``inputs``, ``truths`` and ``ids``, as :func:`agn_lite.lesson_data.collect`
+    ``images``, ``inputs``, ``truths`` and ``ids``, as :func:`agn_lite.lessons.examples.collect`
     returns them. With ``stretch`` each map's colours span its own range, else 0..1 (see
     :func:`overlay_attention`). ``numbers`` adds each map's mean alpha inside the labels
     and elsewhere under its title (:func:`agn_lite.analysis.alpha.alpha_inside_outside`).
@@ -127,7 +127,7 @@ def draw_gate_ablations(models: dict, data, index: int = 0):
     map's maximum. ``data`` as for :func:`draw_attention_grid`. Returns the figure.
     """
     checks.not_empty(models, "draw_gate_ablations: models", "{name: AGN} entries")
-    from ..models import switch_gates  # noqa: PLC0415 (torch: only when an ablation is drawn)
+    from ...models import switch_gates  # noqa: PLC0415 (torch: only when an ablation is drawn)
 
     image, truths, x = data.images[index], data.truths[index], data.inputs[index]
     fig, axes = plt.subplots(len(models), 1 + len(ABLATION_PANELS), figsize=(10, 2.6 * len(models)), squeeze=False)

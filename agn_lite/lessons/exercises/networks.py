@@ -7,8 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..analysis.over_seeds import per_seed, spread
-from ..selfcheck import Case, Exercise, Mistake, Verdict, check
+from ...analysis.over_seeds import per_seed, spread
+from .selfcheck import Case, Exercise, Mistake, Verdict, check
 
 _GATE2_COUNTS = {  # known wrong counts
     473: "you gave W_x a bias; in the paper's gate W_x has none (W_g's bias covers both).",
@@ -52,7 +52,7 @@ def check_attention_gate(answer) -> Verdict:
     """Notebook 03: ``answer(f, g, gate)`` computes the coefficients alpha (N x 1 x h x w) of ``gate``."""
     import torch  # here, not at the top: notebooks 01-02 use these checkers without torch
 
-    from ..models import AttentionGate  # the same: models loads torch
+    from ...models import AttentionGate  # the same: models loads torch
 
     torch.manual_seed(0)
     gate = AttentionGate(8, 16, 4).eval()
@@ -98,7 +98,7 @@ def check_attention_gate(answer) -> Verdict:
 
 def _seed_evidence() -> dict:
     """The numbers behind notebook 03's "is a 4-point gap evidence?" exercise, from the shipped results.json."""
-    from ..checkpoint import shipped_results  # here, not at the top: checkpoint loads torch
+    from ...checkpoint import shipped_results  # here, not at the top: checkpoint loads torch
 
     results = shipped_results()
     accuracies = per_seed(results, models=("agn", "fcn"))

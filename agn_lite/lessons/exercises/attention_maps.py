@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from ..analysis.alpha import attention_maps, rectangles_on_grid
-from ..grasp import Grasp, polygon_mask
-from ..selfcheck import Case, Exercise, Mistake, Verdict, check, read_pair
+from ...analysis.alpha import attention_maps, rectangles_on_grid
+from ...grasp import Grasp, polygon_mask
+from .selfcheck import Case, Exercise, Mistake, Verdict, check, read_pair
 
 
 def _alpha_case() -> Case:
@@ -52,7 +52,7 @@ def real_alpha_means(answer, models: dict, data) -> list[tuple[str, int, tuple, 
     """``answer(alpha, rectangles)`` run on the real α of trained gates: one row per model and gate.
 
     For each ``{label: AGN}`` of ``models`` and each image of ``data`` (from
-    :func:`agn_lite.lesson_data.collect`), both gates' α with the labels moved onto their
+    :func:`agn_lite.lessons.examples.collect`), both gates' α with the labels moved onto their
     grid (:func:`agn_lite.analysis.alpha.rectangles_on_grid`); a row is ``(label, gate, α's
     shape, mean inside, mean elsewhere)``, the answer's per-image means averaged over the
     images (NaN ones skipped). Notebook 04, exercise 1.
@@ -94,7 +94,7 @@ def check_alpha_inside_outside(answer, models: dict | None = None, data=None) ->
     """Notebook 04: ``answer(alpha, rectangles)`` returns (mean alpha inside any rectangle, mean alpha outside).
 
     Checked on a made-up map first. When it is right and ``models`` (``{label: AGN}``)
-    and ``data`` (:func:`agn_lite.lesson_data.collect`) are given, the same function then
+    and ``data`` (:func:`agn_lite.lessons.examples.collect`) are given, the same function then
     runs on those models' real α (:func:`real_alpha_means`) and the numbers are printed,
     with no verdict on them: they are the lesson's finding, not the student's mistake.
     """
@@ -109,11 +109,11 @@ def check_alpha_inside_outside(answer, models: dict | None = None, data=None) ->
     return Verdict(True, f"{verdict.message}\n{text}")
 
 
-_OFF_ROWS = {1: "gate 1 off", 2: "gate 2 off"}  # how lesson_data.gate_ablations labels its rows
+_OFF_ROWS = {1: "gate 1 off", 2: "gate 2 off"}  # how examples.gate_ablations labels its rows
 
 
 def _gate_off_accuracies(ablations, column: int) -> tuple[float, dict]:
-    """(accuracy as trained, {gate: accuracy with that gate off}) from :func:`lesson_data.gate_ablations`'s rows."""
+    """(accuracy as trained, {gate: accuracy with that gate off}) from :func:`examples.gate_ablations`'s rows."""
     trained = ablations[0][column]
     off = {gate: next(r[column] for r in ablations if r[0].startswith(label)) for gate, label in _OFF_ROWS.items()}
     return float(trained), {gate: float(v) for gate, v in off.items()}
@@ -122,7 +122,7 @@ def _gate_off_accuracies(ablations, column: int) -> tuple[float, dict]:
 def check_gate_that_matters(answer, ablations, column: int = 1) -> Verdict:
     """Notebook 04, exercise 2: which gate, switched off (α := 1), costs the AGN more accuracy (1 or 2)?
 
-    ``ablations`` is :func:`agn_lite.lesson_data.gate_ablations`'s table (section 5 of the
+    ``ablations`` is :func:`agn_lite.lessons.examples.gate_ablations`'s table (section 5 of the
     notebook, over the whole test split); ``column`` picks its model (1: the first, the
     paper's AGN). The right answer is read from that table, not written into the checker,
     so it holds for whatever checkpoint the notebook loaded; a tie accepts either gate.

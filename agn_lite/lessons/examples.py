@@ -4,7 +4,7 @@
   (notebooks 03-05);
 * :func:`collect` -- every model of a comparison run once on the same images, with the
   images, inputs and labels beside their outputs: what the figures of
-  :mod:`agn_lite.plotting` and the views of :mod:`agn_lite.interactive` draw (notebooks 03-05);
+  :mod:`agn_lite.lessons.figures` and the views of :mod:`agn_lite.lessons.explorers` draw (notebooks 03-05);
 * :func:`crop_image` / :func:`augmented_crop` -- the crop the network sees, as an
   image to look at (notebooks 02-05);
 * :func:`attention_summary` (notebook 04) and :func:`explain` (notebook 05): the
@@ -27,19 +27,19 @@ from types import SimpleNamespace
 import numpy as np
 import torch
 
-from . import checks
-from .analysis.alpha import alpha_inside_outside, attention_maps
-from .analysis.over_seeds import spread
-from .checkpoint import load_history, load_model, shipped_results
-from .data import GraspDataset, crop_transform, warp_crop
-from .evaluate import evaluate_model
-from .grasp import GraspRectangle, as_rectangle
-from .inference import grasps_from_output, predict_maps
-from .metrics import ANGLE_TOLERANCE_DEG, best_iou, match_table
-from .models import switch_gates
-from .plotting import depth_to_rgb
-from .synthetic import ensure_dataset
-from .training.train import held_out_samples
+from .. import checks
+from ..analysis.alpha import alpha_inside_outside, attention_maps
+from ..analysis.over_seeds import spread
+from ..checkpoint import load_history, load_model, shipped_results
+from ..data import GraspDataset, crop_transform, warp_crop
+from ..evaluate import evaluate_model
+from ..grasp import GraspRectangle, as_rectangle
+from ..inference import grasps_from_output, predict_maps
+from ..metrics import ANGLE_TOLERANCE_DEG, best_iou, match_table
+from ..models import switch_gates
+from ..synthetic import ensure_dataset
+from ..training.train import held_out_samples
+from .figures import depth_to_rgb
 
 
 def held_out_dataset(config: dict, crop: str = "gt_centre", data=None) -> GraspDataset:
@@ -215,7 +215,7 @@ def seed_table(accuracies: dict) -> tuple[list, list]:
 
     ``accuracies`` is :func:`agn_lite.analysis.over_seeds.per_seed`'s ``{label: {seed: accuracy %}}``
     (every model with the same seeds); the spread is :func:`agn_lite.analysis.over_seeds.spread`.
-    For :func:`agn_lite.interactive.format_table`. Notebook 03.
+    For :func:`agn_lite.lessons.explorers.format_table`. Notebook 03.
     """
     seeds = list(next(iter(accuracies.values())))
     header = ["model", *(f"seed {s}" for s in seeds), "mean ± sd", "min–max"]

@@ -6,9 +6,9 @@ import cv2
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..grasp import GraspRectangle
+from ...grasp import GraspRectangle
 from .common import _off
-from .grasps import plot_rectangles
+from .representation import plot_rectangles
 
 NO_GRASP = "0.55"  # the grey of the pixels where q = 0 in notebook 02's angle and width maps
 ANGLE_TICKS = (-90, -45, 0, 45, 90)

@@ -1,4 +1,4 @@
-"""How the notebooks' self-checks run (:mod:`agn_lite.exercises` holds the checkers, notebooks 01-05).
+"""How the notebooks' self-checks run (:mod:`agn_lite.lessons.exercises` holds the checkers, notebooks 01-05).
 
 A checker is a table, an :class:`Exercise`: the cases to try the answer on, what a right
 answer is, and the known wrong answers, each a test and the message it deserves.

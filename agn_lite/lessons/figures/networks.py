@@ -5,11 +5,11 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .. import checks
-from ..analysis.over_seeds import spread
-from ..maps import decode, detect_grasps
+from ... import checks
+from ...analysis.over_seeds import spread
+from ...maps import decode, detect_grasps
 from .common import PRED_COLOUR, _off
-from .grasps import plot_rectangles
+from .representation import plot_rectangles
 
 
 def plot_history(histories: dict, axes=None):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ..grasp import wrap_angle
+from ...grasp import wrap_angle
 
 
 def _turn_deg(radians) -> float:

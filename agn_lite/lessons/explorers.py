@@ -10,7 +10,7 @@ Every view is built by one function and returned as an object holding
 :class:`View` hands its controls to :func:`ipywidgets.interactive_output`, which calls
 the view's ``update`` with the controls' values whenever one changes, inside the
 ``Output`` it returns (cleared first). ``update`` recomputes the state and the text and
-returns one fresh figure, drawn by :mod:`agn_lite.plotting`; the view shows it and
+returns one fresh figure, drawn by :mod:`agn_lite.lessons.figures`; the view shows it and
 closes it, so nothing is shown twice or goes stale. A notebook shows a view by ending a
 cell with it: its display carries the widget and the current figure as a PNG, and a front
 end that cannot render widgets (GitHub, nbconvert, a JupyterLab without the widget
@@ -28,7 +28,7 @@ view                        notebook  controls
 Also here: :func:`grasp_vector` (notebook 01) and :func:`format_table` (notebooks 03-05),
 the text the lessons show beside their figures.
 
-The views start without torch (notebook 01 needs none): :mod:`agn_lite.lesson_data`,
+The views start without torch (notebook 01 needs none): :mod:`agn_lite.lessons.examples`,
 which loads it, is imported by the two views that use it, when they first draw.
 """
 
@@ -45,11 +45,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import HTML, display
 
-from . import checks, plotting
-from .analysis.alpha import GATES, alpha_inside_outside, attention_maps
-from .grasp import Grasp, GraspRectangle
-from .maps import decode, detect_grasps, draw_maps
-from .metrics import match_table, point_correct
+from .. import checks
+from ..analysis.alpha import GATES, alpha_inside_outside, attention_maps
+from ..grasp import Grasp, GraspRectangle
+from ..maps import decode, detect_grasps, draw_maps
+from ..metrics import match_table, point_correct
+from . import figures
 
 LABEL_STYLE = {"description_width": "150px"}
 
@@ -166,7 +167,7 @@ class GraspExplorer(View):
         self.vector_text.value = (
             f"<code>{html.escape(grasp_vector(self.grasp))}</code>{wrapped}<br>Cornell corners: {corners}"
         )
-        return plotting.draw_grasp_pair(self.image, self.grasp)
+        return figures.draw_grasp_pair(self.image, self.grasp)
 
 
 def grasp_explorer(image: np.ndarray, grasp) -> GraspExplorer:
@@ -206,8 +207,8 @@ class MapsExplorer(View):
         self.widget = widgets.VBox([self.shrink, self.rotation, self.zoom, self.stats_text, output])
 
     def update(self, shrink, rotation, zoom):
-        # imported here, not at the top: lesson_data loads torch (see the module docstring)
-        from .lesson_data import augmented_crop
+        # imported here, not at the top: examples loads torch (see the module docstring)
+        from .examples import augmented_crop
 
         self.crop, self.rectangles, _ = augmented_crop(self.image, self.source, rotation, zoom, self.centre, self.size)
         self.maps = draw_maps(self.rectangles, self.crop.shape, shrink=shrink)
@@ -225,7 +226,7 @@ class MapsExplorer(View):
             f"Image turned by {rotation} deg and zoomed x{zoom:.1f}: "
             f"the rectangles, so the angles and widths in the maps, moved with it."
         )
-        return plotting.draw_maps_view(self.crop, self.rectangles, self.maps, shrink)
+        return figures.draw_maps_view(self.crop, self.rectangles, self.maps, shrink)
 
 
 def maps_explorer(image: np.ndarray, rectangles, size: int = 224, centre=None) -> MapsExplorer:
@@ -286,7 +287,7 @@ class AttentionExplorer(View):
     def _run(self, index, off):
         key = (index, off)
         if key not in self._cache:
-            from .models import switch_gates  # noqa: PLC0415 (torch is loaded by the view's first draw)
+            from ..models import switch_gates  # noqa: PLC0415 (torch is loaded by the view's first draw)
 
             with switch_gates(self.model, "ones", *off):
                 self._cache[key] = attention_maps(self.model, self.data.inputs[index])
@@ -329,7 +330,7 @@ class AttentionExplorer(View):
             )
             text += f"<br>Best grasp: quality {self.grasp.quality:.2f}{raw}, IoU with the closest label {best:.2f}."
         self.info.value = text
-        return plotting.draw_attention_view(
+        return figures.draw_attention_view(
             picture, truths, self.alpha, self.maps[0], change_q, self.grasp, index, gate, off, opacity, stretch
         )
 
@@ -337,7 +338,7 @@ class AttentionExplorer(View):
 def attention_explorer(model, data: SimpleNamespace, name: str = "AGN") -> AttentionExplorer:
     """Dropdowns for the image and the gate, an opacity slider and gate switches (notebook 04).
 
-    ``data`` comes from :func:`agn_lite.lesson_data.collect` (images, inputs, truths).
+    ``data`` comes from :func:`agn_lite.lessons.examples.collect` (images, inputs, truths).
     Returns an :class:`AttentionExplorer`: controls ``.image``, ``.gate`` (1 or 2),
     ``.opacity``, ``.stretch`` (colours over alpha's own range), ``.gate1_off``,
     ``.gate2_off``; state ``.alphas`` (``{1: alpha1, 2: alpha2}``), ``.alpha`` (the shown
@@ -366,8 +367,8 @@ class MetricExplorer(View):
         self.widget = widgets.VBox([self.jaccard, self.angle, self.model, self.accuracy_text, output])
 
     def update(self, jaccard, angle, model):
-        # imported here, not at the top: lesson_data loads torch (see the module docstring)
-        from .lesson_data import explain
+        # imported here, not at the top: examples loads torch (see the module docstring)
+        from .examples import explain
 
         truths = self.data.truths
         self.results = {
@@ -391,7 +392,7 @@ class MetricExplorer(View):
             + f"<br>rectangle metric: IoU &gt; {jaccard:.2f} and angle within {angle} deg of "
             f"the same label. (Point metric, centre within 20 px, ignores both: {points}.)"
         )
-        return plotting.draw_metric_view(
+        return figures.draw_metric_view(
             model, self.data.images, truths, self.data.grasps[model], self.results[model], jaccard, self.show
         )
 
@@ -399,7 +400,7 @@ class MetricExplorer(View):
 def metric_explorer(data: SimpleNamespace, show: int = 8) -> MetricExplorer:
     """Sliders "Jaccard threshold" and "angle tolerance (deg)" recomputing accuracy live (notebook 05).
 
-    ``data`` comes from :func:`agn_lite.lesson_data.collect` (one or more models' grasps
+    ``data`` comes from :func:`agn_lite.lessons.examples.collect` (one or more models' grasps
     on the same images). Returns a :class:`MetricExplorer`: controls ``.jaccard``,
     ``.angle``, ``.model`` (whose images are drawn); state ``.accuracy`` (``{name:
     fraction}``), ``.passed`` (``{name: bool array}``), ``.results`` (per image ``(passed,

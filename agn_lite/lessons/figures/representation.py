@@ -8,8 +8,8 @@ import cv2
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .. import checks
-from ..grasp import as_rectangle
+from ... import checks
+from ...grasp import as_rectangle
 from .common import FAIL_COLOUR, GT_COLOUR, PRED_RGB, _off
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..grasp import wrap_angle
-from ..selfcheck import Case, Exercise, Mistake, Verdict, check, first_wrong
+from ...grasp import wrap_angle
+from .selfcheck import Case, Exercise, Mistake, Verdict, check, first_wrong
 
 # Both checkers try single numbers first (their mistakes are easiest to explain there),
 # then whole maps: a function built on math.atan2 or min/max works on one number only.

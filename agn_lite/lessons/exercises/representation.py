@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
-from ..camera import intrinsics, pixel_to_camera
-from ..grasp import Grasp, wrap_angle
-from ..selfcheck import Case, Exercise, Mistake, Verdict, check
+from ...camera import intrinsics, pixel_to_camera
+from ...grasp import Grasp, wrap_angle
 from .common import _turn_deg
+from .selfcheck import Case, Exercise, Mistake, Verdict, check
 
 
 def _corners(angle: float, shift: int = 0) -> np.ndarray:

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from ..grasp import Grasp
-from ..selfcheck import Case, Exercise, Mistake, Verdict, check
+from ...grasp import Grasp
+from .selfcheck import Case, Exercise, Mistake, Verdict, check
 
 #: The two rectangles of notebook 05's IoU exercise: 60 x 30 px boxes, the second 20 px to the right.
 IOU_EXERCISE = (Grasp(100, 100, 0.0, 60, 30).to_rectangle(), Grasp(120, 100, 0.0, 60, 30).to_rectangle())

@@ -7,10 +7,10 @@ import math
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .. import checks
-from ..paper import JACCARDS
+from ... import checks
+from ...paper import JACCARDS
 from .common import FAIL_COLOUR, GT_COLOUR, PASS_COLOUR, PRED_COLOUR
-from .grasps import plot_rectangles
+from .representation import plot_rectangles
 
 
 def plot_jaccard_sweep(results: dict, paper: dict | None = None, ax=None):
@@ -41,7 +41,7 @@ def plot_jaccard_sweep(results: dict, paper: dict | None = None, ax=None):
 def draw_metric_view(name: str, images, truths, grasps, results, jaccard: float, show: int = 8):
     """The metric explorer's figure (notebook 05): each image's best IoU as a bar, then ``show`` images.
 
-    ``results`` holds per image ``(passed, best IoU, reason)`` (:func:`agn_lite.lesson_data.explain`)
+    ``results`` holds per image ``(passed, best IoU, reason)`` (:func:`agn_lite.lessons.examples.explain`)
     for model ``name``'s ``grasps``; bars are green where the image passes, red where it
     fails, and a red x marks an image whose best IoU is 0 (no bar to see). The legend,
     in one row under the bars, says so and names the thumbnails' colours (labels,
