@@ -1,4 +1,4 @@
-"""``python -m agn_lite``: see :mod:`agn_lite.cli`."""
+"""``python -m agn_lite``: see :mod:`agn_lite.commands.cli`."""
 
 import os
 import sys
@@ -10,13 +10,13 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 if sys.argv[1:] == ["doctor"]:
     # The command for broken environments runs before the command line's imports (numpy,
     # OpenCV, torch): it must work, and say what is missing, when those cannot be imported.
-    from .doctor import doctor
+    from .commands.doctor import doctor
 
     doctor()
     sys.exit(0)
 
 try:
-    from .cli import main
+    from .commands.cli import main
 except ImportError as e:  # a broken environment: one line pointing at the command that explains it
     print(
         f"error: cannot start agn_lite ({e}): run 'python -m agn_lite doctor' to see what is missing", file=sys.stderr

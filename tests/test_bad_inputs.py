@@ -26,7 +26,7 @@ import agn_lite.checks as checks_module
 import agn_lite.fit as fit_module
 import agn_lite.training.train as train_module
 from agn_lite.checkpoint import FORMAT, load_model, read_checkpoint, save_checkpoint, write_json
-from agn_lite.cli import main
+from agn_lite.commands.cli import main
 from agn_lite.cornell import load_rgb
 from agn_lite.data import preprocess
 from agn_lite.errors import InputError

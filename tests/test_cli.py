@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agn_lite.checkpoint import save_checkpoint
-from agn_lite.cli import main
+from agn_lite.commands.cli import main
 from agn_lite.models import build_model
 
 

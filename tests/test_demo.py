@@ -1,4 +1,4 @@
-"""The instructor page's logic (agn_lite/demo.py): uploads to grasps and α, bad uploads to one clear line."""
+"""The instructor page's logic (agn_lite/commands/demo.py): uploads to grasps and α, bad uploads to one clear line."""
 
 import asyncio
 import concurrent.futures
@@ -15,9 +15,9 @@ import zmq
 import zmq.asyncio
 from jupyter_client.session import Session
 
-from agn_lite import demo, upload
 from agn_lite.checkpoint import pretrained_path, read_checkpoint
-from agn_lite.cli import main
+from agn_lite.commands import demo, upload
+from agn_lite.commands.cli import main
 from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp
 from agn_lite.inference import GraspDetector

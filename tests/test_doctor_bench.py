@@ -1,6 +1,6 @@
 import torch
 
-from agn_lite.bench import (
+from agn_lite.commands.bench import (
     benchmark,
     format_benchmark,
     format_training_speed,
@@ -8,7 +8,7 @@ from agn_lite.bench import (
     row_warning,
     training_speed,
 )
-from agn_lite.doctor import problems, versions
+from agn_lite.commands.doctor import problems, versions
 from agn_lite.training.device import default_threads, ensure_threads, use_threads
 
 
@@ -121,7 +121,7 @@ def test_doctor_runs_without_cv2_and_torch_and_says_they_are_missing(tmp_path):
 def test_count_macs_agrees_with_the_formula_by_hand():
     import torch
 
-    from agn_lite.bench import count_macs
+    from agn_lite.commands.bench import count_macs
 
     class Tiny(torch.nn.Module):
         def __init__(self):

@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 import pytest
 
-from agn_lite import upload
 from agn_lite.checkpoint import save_checkpoint
-from agn_lite.cli import main
+from agn_lite.commands import upload
+from agn_lite.commands.cli import main
 from agn_lite.cornell import find_cornell_samples, load_rgb
 from agn_lite.errors import InputError
 from agn_lite.models import build_model

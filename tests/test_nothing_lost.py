@@ -20,7 +20,7 @@ import agn_lite.environment as environment_module
 import agn_lite.fit as fit_module
 import agn_lite.training.train as train_module
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
-from agn_lite.cli import main
+from agn_lite.commands.cli import main
 from agn_lite.errors import InputError
 from agn_lite.models import build_model
 from agn_lite.synthetic import dataset as synthetic_dataset

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-import agn_lite.reproduce as reproduce_module
-from agn_lite.reproduce import reproduce
+import agn_lite.commands.reproduce as reproduce_module
+from agn_lite.commands.reproduce import reproduce
 
 
 @pytest.mark.slow

@@ -20,28 +20,28 @@ from pathlib import Path
 import cv2
 import matplotlib
 
-from . import checks
-from .analysis.over_seeds import summarise_by_kind
+from .. import checks
+from ..analysis.over_seeds import summarise_by_kind
+from ..checkpoint import atomic_write, load_model, pretrained_path
+from ..cornell import find_cornell_samples, load_images
+from ..data import CROPS, GraspDataset
+from ..environment import stored_data_dir
+from ..errors import InputError
+from ..evaluate import evaluate_model
+from ..grasp import Grasp
+from ..images import shrink_for_network
+from ..inference import GraspDetector
+from ..lessons.figures import depth_to_rgb, draw_grasps
+from ..metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
+from ..splits import split_description
+from ..synthetic import DEFAULT_N, ensure_dataset, generate_dataset
+from ..synthetic.dataset import check_complete
+from ..training.device import resolve_device, use_threads
+from ..training.runs import RUN_FILES
+from ..training.train import CHOICES, TrainConfig, check_init, held_out_samples, run_data, train
 from .bench import benchmark, format_benchmark, format_training_speed, training_speed
-from .checkpoint import atomic_write, load_model, pretrained_path
-from .cornell import find_cornell_samples, load_images
-from .data import CROPS, GraspDataset
 from .doctor import doctor
-from .environment import stored_data_dir
-from .errors import InputError
-from .evaluate import evaluate_model
-from .grasp import Grasp
-from .images import shrink_for_network
-from .inference import GraspDetector
-from .lessons.figures import depth_to_rgb, draw_grasps
-from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
 from .reproduce import reproduce
-from .splits import split_description
-from .synthetic import DEFAULT_N, ensure_dataset, generate_dataset
-from .synthetic.dataset import check_complete
-from .training.device import resolve_device, use_threads
-from .training.runs import RUN_FILES
-from .training.train import CHOICES, TrainConfig, check_init, held_out_samples, run_data, train
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")  # what predict --out can write
 
@@ -330,7 +330,7 @@ def _doctor(args):
 
 
 def _demo(args):
-    """Serve the instructor page with Voila (see agn_lite/demo.py)."""
+    """Serve the instructor page with Voila (see agn_lite/commands/demo.py)."""
     from .demo import serve
 
     serve(port=args.port, open_browser=not args.no_browser)

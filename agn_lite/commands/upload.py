@@ -10,9 +10,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .cornell import decode_image
-from .errors import InputError
-from .images import (  # noqa: F401  (the page shows the limits; shrink_for_network is its step too)
+from ..cornell import decode_image
+from ..errors import InputError
+from ..images import (  # noqa: F401  (the page shows the limits; shrink_for_network is its step too)
     MAX_BYTES,
     MAX_PIXELS,
     MIN_SIDE,

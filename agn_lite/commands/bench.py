@@ -38,15 +38,15 @@ import time
 import cv2
 import torch
 
-from .checkpoint import WEIGHTS_DIR, load_model
-from .cornell import find_cornell_samples
-from .data import GraspDataset, crop_transform, image_centre, preprocess, warp_crop
-from .fit import epoch_loader, training_step
-from .inference import fold_batchnorm, grasps_from_output, predict_maps
-from .models import MODEL_NAMES, build_model, count_parameters
-from .synthetic import generate_dataset, render_scene
-from .training.device import device_name, ensure_threads, resolve_device
-from .training.train import TrainConfig
+from ..checkpoint import WEIGHTS_DIR, load_model
+from ..cornell import find_cornell_samples
+from ..data import GraspDataset, crop_transform, image_centre, preprocess, warp_crop
+from ..fit import epoch_loader, training_step
+from ..inference import fold_batchnorm, grasps_from_output, predict_maps
+from ..models import MODEL_NAMES, build_model, count_parameters
+from ..synthetic import generate_dataset, render_scene
+from ..training.device import device_name, ensure_threads, resolve_device
+from ..training.train import TrainConfig
 
 MIN_WARMUP_S = 0.5  # seconds of warm-up at least, whatever ``warmup`` says
 SLACK = 1.25  # end-to-end may exceed the sum of its parts by 25% (+0.5 ms) before it is flagged

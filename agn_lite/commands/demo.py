@@ -34,17 +34,17 @@ from jupyter_client.channels import AsyncZMQSocketChannel
 from traitlets import Type
 from traitlets.config import Config
 
-from . import checks
-from .analysis.alpha import GATES, attention_maps
-from .checkpoint import load_model, pretrained_path, read_checkpoint
-from .data import preprocess
-from .environment import quick
-from .errors import InputError
-from .inference import GraspDetector, network_stride, pad_to_stride
-from .lessons.examples import collect, held_out_dataset
-from .lessons.explorers import attention_explorer, metric_explorer
-from .lessons.figures import draw_grasps
-from .synthetic import ensure_dataset
+from .. import checks
+from ..analysis.alpha import GATES, attention_maps
+from ..checkpoint import load_model, pretrained_path, read_checkpoint
+from ..data import preprocess
+from ..environment import quick
+from ..errors import InputError
+from ..inference import GraspDetector, network_stride, pad_to_stride
+from ..lessons.examples import collect, held_out_dataset
+from ..lessons.explorers import attention_explorer, metric_explorer
+from ..lessons.figures import draw_grasps
+from ..synthetic import ensure_dataset
 from .upload import ACCEPT, MAX_BYTES, MAX_PIXELS, MIN_SIDE, NETWORK_SIDE, decode_upload, shrink_for_network
 
 #: How many grasps are drawn on an uploaded photo (the best ones, best first).
@@ -55,12 +55,12 @@ CHECKPOINTS = {"AGN (paper)": "agn", "AGN (α-supervised)": "agn_att"}  # traine
 #: For uploaded photos: the AGN fine-tuned on real Cornell photos first, beside the two synthetic ones.
 PHOTO_CHECKPOINTS = {"AGN (fine-tuned on real photos)": "agn_real"} | CHECKPOINTS
 
-PAGE = Path(__file__).parent / "pages" / "instructor.ipynb"
-OFFLINE_TEMPLATE = Path(__file__).parent / "pages" / "offline"  # Voilà's page template, minus its CDN links
+PAGE = Path(__file__).parents[1] / "pages" / "instructor.ipynb"
+OFFLINE_TEMPLATE = Path(__file__).parents[1] / "pages" / "offline"  # Voilà's page template, minus its CDN links
 DEFAULT_PORT = 8866  # Voilà's usual port
 #: An upload reaches the kernel as one websocket message, and Tornado refuses messages over
 #: 10 MiB by default (the page would just stop answering). With this limit, every file up to
-#: it reaches the checks of agn_lite.upload and gets a clear message, including one over MAX_BYTES.
+#: it reaches the checks of agn_lite.commands.upload and gets a clear message, including one over MAX_BYTES.
 WEBSOCKET_LIMIT = 256 * 2**20
 #: Every page load starts a kernel (about 600 MB), and Voilà keeps it after its tab is closed: shut those
 #: down after this many idle seconds. A kernel with its page still open is never shut down.
@@ -296,7 +296,7 @@ def explorer_status() -> widgets.HTML:
 
 def _kit_relative(folder) -> str:
     """``folder`` relative to the kit's root when it lies inside it (no machine's absolute path on the page)."""
-    folder, root = Path(os.path.abspath(folder)), Path(os.path.abspath(Path(__file__).parents[1]))  # links kept
+    folder, root = Path(os.path.abspath(folder)), Path(os.path.abspath(Path(__file__).parents[2]))  # links kept
     try:
         return str(folder.relative_to(root))
     except ValueError:  # the user's own data, e.g. a Cornell download: its folder's name

@@ -1,15 +1,15 @@
 """The ``reproduce`` report: its results.json as Markdown, the paper's tables beside the measured ones.
 
-Every number comes from the results dict (:func:`agn_lite.reproduce.reproduce` writes
+Every number comes from the results dict (:func:`agn_lite.commands.reproduce.reproduce` writes
 both); accuracies over seeds are printed as ``mean ± sd (min–max)``.
 """
 
 from __future__ import annotations
 
-from . import paper
-from .analysis.over_seeds import RUN_LABELS
-from .data import CROPS
-from .metrics import STANDARD_KEY, jaccard_key
+from .. import paper
+from ..analysis.over_seeds import RUN_LABELS
+from ..data import CROPS
+from ..metrics import STANDARD_KEY, jaccard_key
 
 #: How the report and its figures name the runs: it says which row is not the paper's method.
 LABELS = RUN_LABELS | {"agn+att": "AGN+att (kit extension)"}

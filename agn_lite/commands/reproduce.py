@@ -37,23 +37,23 @@ import matplotlib.pyplot as plt
 import numpy as np
 from tqdm.auto import tqdm
 
-from .analysis.alpha import alpha_statistics
-from .analysis.claims import paper_claims
-from .analysis.over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs
+from ..analysis.alpha import alpha_statistics
+from ..analysis.claims import paper_claims
+from ..analysis.over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs
+from ..checkpoint import atomic_write, load_model, read_checkpoint, write_json
+from ..data import CROPS, GraspDataset
+from ..errors import InputError
+from ..evaluate import evaluate_model, label_ceiling
+from ..lessons.examples import collect
+from ..lessons.figures import draw_attention_grid, plot_comparison, plot_history
+from ..models import switch_gates
+from ..synthetic import ensure_dataset
+from ..training.device import resolve_device, use_threads
+from ..training.runs import changed_settings
+from ..training.train import RESUME_KEYS, TrainConfig, train
+from ..training.workers import exit_with_parent
 from .bench import benchmark, training_speed
-from .checkpoint import atomic_write, load_model, read_checkpoint, write_json
-from .data import CROPS, GraspDataset
-from .errors import InputError
-from .evaluate import evaluate_model, label_ceiling
-from .lessons.examples import collect
-from .lessons.figures import draw_attention_grid, plot_comparison, plot_history
-from .models import switch_gates
 from .report import LABELS, markdown_report
-from .synthetic import ensure_dataset
-from .training.device import resolve_device, use_threads
-from .training.runs import changed_settings
-from .training.train import RESUME_KEYS, TrainConfig, train
-from .training.workers import exit_with_parent
 
 #: The models compared: name -> the settings that differ from ``TrainConfig``'s defaults.
 MODELS = {
