@@ -1,4 +1,4 @@
-"""The notebooks' interactive views, driven headless: set a control's value, check what the view recomputed."""
+"""The notebooks' explorers, driven headless: set a control's value, check what the explorer recomputed."""
 
 import base64
 import math
@@ -27,7 +27,7 @@ from .samples import write_sample
 def no_leaked_figures():
     plt.close("all")
     yield
-    assert plt.get_fignums() == [], "a view left a figure open (it would show twice in a notebook)"
+    assert plt.get_fignums() == [], "an explorer left a figure open (it would show twice in a notebook)"
 
 
 def percentage(text):
@@ -143,7 +143,7 @@ def test_attention_explorer_gates_and_controls(painted):
     assert not np.allclose(view.alphas[2], 1.0)
     assert "switched off" in view.info.value and "the quality map changed by up to" in view.info.value
     assert np.allclose(view.reference_maps[0], reference)
-    assert not model.gate1._forward_hooks and not model.gate2._forward_hooks  # the view leaves the gates as trained
+    assert not model.gate1._forward_hooks and not model.gate2._forward_hooks  # the explorer leaves the gates as trained
     assert view.figure.axes[1].get_title() == "alpha1 = 1 (gate 1 off)"
     assert view.figure.axes[1].images[1].get_clim() == (0.0, 1.0)  # constant: not stretched to +-0.0005
 

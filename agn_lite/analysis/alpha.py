@@ -6,7 +6,7 @@ the background. :func:`alpha_statistics` measures exactly that, per gate, over a
 dataset; ``reproduce`` reports it for every trained AGN and notebook 04 shows it.
 
 torch is imported inside the two functions that run a network: the mask helpers here
-also serve the lessons' views, which start without loading torch.
+also serve the lessons' explorers, which start without loading torch.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
-"""The data behind the lessons' figures and views: a run's test split, display crops, the models' outputs.
+"""The data behind the lessons' figures and explorers: a run's test split, display crops, the models' outputs.
 
 * :func:`held_out_dataset` -- the held-out test split a checkpoint was never trained on
   (notebooks 03-05);
 * :func:`collect` -- every model of a comparison run once on the same images, with the
   images, inputs and labels beside their outputs: what the figures of
-  :mod:`agn_lite.lessons.figures` and the views of :mod:`agn_lite.lessons.explorers` draw (notebooks 03-05);
+  :mod:`agn_lite.lessons.figures` and the explorers of :mod:`agn_lite.lessons.explorers` draw (notebooks 03-05);
 * :func:`crop_image` / :func:`augmented_crop` -- the crop the network sees, as an
   image to look at (notebooks 02-05);
 * :func:`attention_summary` (notebook 04) and :func:`explain` (notebook 05): the
@@ -92,7 +92,7 @@ def collect(models: dict, dataset: GraspDataset, indices=None, top_n: int = 1, b
     Returns a namespace: ``indices``, ``ids``, ``images`` (RGB crops), ``inputs`` (the
     network inputs, C x H x W arrays), ``truths`` (ground-truth rectangles per image),
     ``outputs[name]`` (raw 4 x H x W maps per image) and ``grasps[name]`` (the
-    ``top_n`` best grasps per image). The views and the comparison figures share it.
+    ``top_n`` best grasps per image). The explorers and the comparison figures share it.
     Notebooks 03-05 and ``reproduce``'s figures.
     """
     checks.not_empty(models, "collect: models", "{name: model} entries")

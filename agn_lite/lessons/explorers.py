@@ -1,23 +1,23 @@
-"""The notebooks' interactive views (notebooks 01-05): controls wired to a figure with ``interactive_output``.
+"""The notebooks' explorers (notebooks 01-05): controls wired to a figure with ``interactive_output``.
 
-Every view is built by one function and returned as an object holding
+Every explorer is built by one function and returned as an object holding
 
 * ``.widget`` -- the ipywidgets box to display (controls, a text line, the figure);
 * the individual controls (``.jaccard``, ``.angle``, ``.gate`` ...): set
-  ``control.value`` and the view recomputes, in a browser or in a test alike;
+  ``control.value`` and the explorer recomputes, in a browser or in a test alike;
 * the state of the last update (``.figure``, ``.accuracy``, ``.alphas`` ...).
 
 :class:`View` hands its controls to :func:`ipywidgets.interactive_output`, which calls
-the view's ``update`` with the controls' values whenever one changes, inside the
+the explorer's ``update`` with the controls' values whenever one changes, inside the
 ``Output`` it returns (cleared first). ``update`` recomputes the state and the text and
-returns one fresh figure, drawn by :mod:`agn_lite.lessons.figures`; the view shows it and
-closes it, so nothing is shown twice or goes stale. A notebook shows a view by ending a
+returns one fresh figure, drawn by :mod:`agn_lite.lessons.figures`; the explorer shows it and
+closes it, so nothing is shown twice or goes stale. A notebook shows an explorer by ending a
 cell with it: its display carries the widget and the current figure as a PNG, and a front
 end that cannot render widgets (GitHub, nbconvert, a JupyterLab without the widget
 extension) shows the figure instead.
 
 ==========================  ========  ======================================================
-view                        notebook  controls
+explorer                    notebook  controls
 ==========================  ========  ======================================================
 :func:`grasp_explorer`      01        ``x``, ``y``, ``angle``, ``width``, ``length``
 :func:`maps_explorer`       02        ``shrink``, ``rotation``, ``zoom``
@@ -28,8 +28,8 @@ view                        notebook  controls
 Also here: :func:`grasp_vector` (notebook 01) and :func:`format_table` (notebooks 03-05),
 the text the lessons show beside their figures.
 
-The views start without torch (notebook 01 needs none): :mod:`agn_lite.lessons.examples`,
-which loads it, is imported by the two views that use it, when they first draw.
+The explorers start without torch (notebook 01 needs none): :mod:`agn_lite.lessons.examples`,
+which loads it, is imported by the two explorers that use it, when they first draw.
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ def format_table(header, rows, caption: str = "") -> HTML:
     return HTML(f"<table>{cap}<tr>{head}</tr>{body}</table>")
 
 
-# --- the view machinery ------------------------------------------------------------------
+# --- the explorer machinery --------------------------------------------------------------
 
 
 class View:
@@ -103,7 +103,7 @@ class View:
     def _redraw(self, **values) -> None:
         try:
             figure = self.update(**values)
-        except Exception as e:  # noqa: BLE001 -- shown in the view as one line; the notebook keeps running
+        except Exception as e:  # noqa: BLE001 -- shown in the explorer as one line; the notebook keeps running
             self.error = f"{type(self).__name__} could not draw: {type(e).__name__}: {e}".replace("\n", " ")
             print(self.error)
             return
@@ -287,7 +287,7 @@ class AttentionExplorer(View):
     def _run(self, index, off):
         key = (index, off)
         if key not in self._cache:
-            from ..models import switch_gates  # noqa: PLC0415 (torch is loaded by the view's first draw)
+            from ..models import switch_gates  # noqa: PLC0415 (torch is loaded by the explorer's first draw)
 
             with switch_gates(self.model, "ones", *off):
                 self._cache[key] = attention_maps(self.model, self.data.inputs[index])

@@ -3,7 +3,7 @@
 Pure drawing on matplotlib: each function takes images, grasps, maps or histories (and,
 for the attention figures, the AGN whose gates it shows) and either draws on the
 ``Axes`` it is given, returning them, or makes a new figure and returns it. The
-notebooks call them directly, the views of :mod:`agn_lite.lessons.explorers` redraw them
+notebooks call them directly, the explorers of :mod:`agn_lite.lessons.explorers` redraw them
 live, and ``reproduce`` saves them for its report.
 
 ==============================  ========  ================================================
