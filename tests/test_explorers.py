@@ -34,8 +34,8 @@ def percentage(text):
     return float(text.split("accuracy ")[1].split("%")[0])
 
 
-def test_views_redraw_through_interactive_output(monkeypatch):
-    """The View base hands its controls to ipywidgets.interactive_output: one call per view, with every control."""
+def test_explorers_redraw_through_interactive_output(monkeypatch):
+    """The View base hands its controls to ipywidgets.interactive_output: one call per explorer, with every control."""
     calls = []
     real = widgets.interactive_output
 
