@@ -68,7 +68,7 @@ def test_reproduce_over_seeds_writes_report_and_results_and_reuses_runs(tiny_dat
 # A parent that starts two workers as reproduce does (spawned, with exit_with_parent), then waits.
 PARENT = """
 import concurrent.futures, multiprocessing, multiprocessing.managers, os, sys, time
-from agn_lite.training.workers import exit_with_parent
+from agn_lite.workers import exit_with_parent
 from tests import reproduce_jobs
 
 context = multiprocessing.get_context("spawn")

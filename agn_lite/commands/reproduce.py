@@ -51,7 +51,7 @@ from ..synthetic import ensure_dataset
 from ..training.device import resolve_device, use_threads
 from ..training.runs import changed_settings
 from ..training.train import RESUME_KEYS, TrainConfig, train
-from ..training.workers import exit_with_parent
+from ..workers import exit_with_parent
 from .bench import benchmark, training_speed
 from .report import LABELS, markdown_report
 
