@@ -28,18 +28,18 @@ def _pct(x) -> str:
 
 def markdown_report(results: dict) -> str:
     """``report.md`` from a ``reproduce`` results.json: the measured tables beside the paper's, over seeds."""
-    cols = paper.JACCARDS
-    budget, split, summary, runs = results["budget"], results["split"], results["summary"], results["runs"]
-    config = (
-        results["configs"]["agn_seed0"]
-        if "agn_seed0" in results["configs"]
-        else next(iter(results["configs"].values()))
-    )
+    sections = (_header, _table_i, _claims, _attention, _gates, _table_ii, _every_run, _figures)
+    return "\n".join(line for section in sections for line in section(results))
+
+
+def _header(results: dict) -> list[str]:
+    """What was trained on which data, with which budget; how to read the cells."""
+    budget, split = results["budget"], results["split"]
+    configs = results["configs"]
+    config = configs["agn_seed0"] if "agn_seed0" in configs else next(iter(configs.values()))
     n_test = split["n_test"]
-    head = "| method | source | " + " | ".join(f"J > {j:.2f}" for j in cols) + " |"
-    rule = "|" + "---|" * (len(cols) + 2)
     seeds = ", ".join(str(s) for s in budget["seeds"])
-    lines = [
+    return [
         "# AGN-lite reproduction report",
         "",
         f"Data: `{results['data']}`. {split['description']} split: {split['n_train']} training, "
@@ -57,11 +57,18 @@ def markdown_report(results: dict) -> str:
         "",
         "**Paper** rows are copied from the paper (Cornell, image-wise). **Measured** rows were measured "
         "here by this run on the data above; they are not comparable to the paper's dataset.",
+    ]
+
+
+def _table_i(results: dict) -> list[str]:
+    """Accuracy at each Jaccard threshold: the paper's rows, then each model's over seeds, per crop."""
+    cols, summary = paper.JACCARDS, results["summary"]
+    lines = [
         "",
         "## Table I: accuracy (%) at each Jaccard threshold",
         "",
-        head,
-        rule,
+        "| method | source | " + " | ".join(f"J > {j:.2f}" for j in cols) + " |",
+        "|" + "---|" * (len(cols) + 2),
     ]
     for method, row in paper.TABLE_I.items():
         lines.append(f"| {method} | paper | " + " | ".join(_pct(v) for v in row) + " |")
@@ -85,11 +92,26 @@ def markdown_report(results: dict) -> str:
             + ", ".join(f"{c[crop]:.1f}% ({crop})" for crop in c)
             + " at J > 0.25: what the map representation, the decoding and the metric allow.",
         ]
-    if results.get("paper_claims"):
-        lines += ["", "## The paper's claims, tested here (gt_centre crops)", ""]
-        lines += ["| claim | paper | measured here | verdict |", "|---|---|---|---|"]
-        lines += [f"| {r['claim']} | {r['paper']} | {r['kit']} | {r['verdict']} |" for r in results["paper_claims"]]
-    lines += [
+    return lines
+
+
+def _claims(results: dict) -> list[str]:
+    """The paper's claims, each with the kit's measurement and a verdict (none in older results)."""
+    if not results.get("paper_claims"):
+        return []
+    return [
+        "",
+        "## The paper's claims, tested here (gt_centre crops)",
+        "",
+        "| claim | paper | measured here | verdict |",
+        "|---|---|---|---|",
+        *[f"| {r['claim']} | {r['paper']} | {r['kit']} | {r['verdict']} |" for r in results["paper_claims"]],
+    ]
+
+
+def _attention(results: dict) -> list[str]:
+    """AGN against FCN over the seeds, per crop, by the kit's rule."""
+    return [
         "",
         "## Does attention help here?",
         "",
@@ -97,7 +119,13 @@ def markdown_report(results: dict) -> str:
         "",
         "A difference counts as beyond the spread only when every seed of one model beats every seed "
         "of the other; with a few seeds and "
-        f"{n_test} test images, anything less is noise.",
+        f"{results['split']['n_test']} test images, anything less is noise.",
+    ]
+
+
+def _gates(results: dict) -> list[str]:
+    """Mean α inside the labels and elsewhere, and the two gate ablations, for every gated run."""
+    lines = [
         "",
         "## What the gates attend to",
         "",
@@ -111,7 +139,7 @@ def markdown_report(results: dict) -> str:
         "| gates α := mean | gates α := 1 |",
         "|---|---|---|---|---|---|",
     ]
-    for name, run in runs.items():
+    for name, run in results["runs"].items():
         if "alpha" not in run:
             continue
         g = [run["alpha"][f"gate{k}"] for k in (1, 2)]
@@ -122,8 +150,13 @@ def markdown_report(results: dict) -> str:
             f" | {100 * run['gates_mean']['accuracy'][STANDARD_KEY]:.1f}"
             f" | {100 * run['gates_ones']['accuracy'][STANDARD_KEY]:.1f} |"
         )
-    speed, tspeed = results["speed"], results["training_speed"]
-    lines += [
+    return lines
+
+
+def _table_ii(results: dict) -> list[str]:
+    """Accuracy and speed: the paper's rows, then the benchmark of this machine."""
+    speed, tspeed, summary = results["speed"], results["training_speed"], results["summary"]
+    lines = [
         "",
         "## Table II: accuracy and speed",
         "",
@@ -142,24 +175,36 @@ def markdown_report(results: dict) -> str:
             f"| {LABELS[model]} | measured | {acc:.1f} | {1000 / s['end_to_end_ms']:.1f} | {s['params']} "
             f"| {s['forward_ms']:.2f} | {s['post_ms']:.2f} | {s['end_to_end_ms']:.2f} |"
         )
-    lines += [
+    return lines + [
         "",
         f"Training (`python -m agn_lite bench --train`, {tspeed['device']}): "
         f"{tspeed['steps_per_s']:.1f} steps/s at batch {tspeed['batch_size']}, data included.",
+    ]
+
+
+def _every_run(results: dict) -> list[str]:
+    """One row per run: every threshold on gt_centre crops, and J > 0.25 on image-centred ones."""
+    cols = paper.JACCARDS
+    lines = [
         "",
         "## Every run",
         "",
         "| run | " + " | ".join(f"gt J>{j:.2f}" for j in cols) + " | image-centred J>0.25 |",
         "|" + "---|" * (len(cols) + 2),
     ]
-    for name, run in runs.items():
+    for name, run in results["runs"].items():
         acc = run["accuracy"]
         lines.append(
             f"| {name} | "
             + " | ".join(f"{100 * acc['gt_centre']['accuracy'][jaccard_key(j)]:.1f}" for j in cols)
             + f" | {100 * acc['image_centre']['accuracy'][STANDARD_KEY]:.1f} |"
         )
-    lines += [
+    return lines
+
+
+def _figures(results: dict) -> list[str]:
+    """What the figures beside the report show."""
+    return [
         "",
         "## Figures",
         "",
@@ -168,4 +213,3 @@ def markdown_report(results: dict) -> str:
         "- `attention.png`: α of both gates, AGN vs AGN+att, seed 0, on the absolute 0..1 scale",
         "",
     ]
-    return "\n".join(lines)
