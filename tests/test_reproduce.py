@@ -159,3 +159,18 @@ def test_a_full_disk_at_the_figure_stage_is_one_line(tmp_path):
         assert sorted(p.name for p in disk.iterdir()) == ["filler"]  # no half-written figure left
     finally:
         subprocess.run(["umount", str(disk)], check=True)
+
+
+def test_the_report_of_the_shipped_run_has_each_section_once_and_its_numbers():
+    from agn_lite.checkpoint import shipped_results
+    from agn_lite.commands.report import markdown_report
+
+    results = shipped_results()
+    text = markdown_report(results)
+    for title in ("Table I:", "The paper's claims", "Does attention help", "What the gates", "Table II:", "Every run"):
+        assert text.count(f"## {title}") == 1, title
+    s = results["summary"]["agn"]["gt_centre"]["0.25"]
+    row = "| AGN | measured, crop on labels (standard, leaks position), 3 seed(s) | "
+    assert f"{row}{s['mean']:.1f} ± {s['sd']:.1f} ({s['min']:.0f}–{s['max']:.0f}) |" in text
+    assert all(f"| {name} | " in text for name in results["runs"])  # every run's row
+    assert sum(f"| {name} | " in text for name in results["runs"] if "alpha" in results["runs"][name]) == 6
