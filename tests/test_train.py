@@ -228,6 +228,18 @@ def test_init_starts_from_the_given_weights(tiny_dataset, tmp_path):
         )
 
 
+def test_fine_tuning_defaults_to_its_own_learning_rate(tmp_path):
+    from agn_lite.commands.cli import build_parser
+
+    assert TrainConfig(data="d").lr == train_module.PAPER_LR == 1e-3  # from scratch: the paper's
+    assert TrainConfig(data="d", init="w.pt").lr == train_module.FINE_TUNE_LR < train_module.PAPER_LR
+    assert TrainConfig(data="d", init="w.pt", lr=0.01).lr == 0.01  # a given rate wins
+    args = build_parser().parse_args(["train", "--lr", "0.002", "--out", str(tmp_path)])
+    assert args.lr == 0.002 and isinstance(args.lr, float)
+    with pytest.raises(InputError, match="--lr: invalid float value: 'fast'"):
+        build_parser().parse_args(["train", "--lr", "fast", "--out", str(tmp_path)])
+
+
 def test_attention_loss_trains_the_gates_and_is_recorded(tiny_dataset, tmp_path):
     plain = tiny_config(tiny_dataset, model="agn")
     supervised = tiny_config(tiny_dataset, model="agn", attention_loss=0.5)

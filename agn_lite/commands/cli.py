@@ -14,6 +14,7 @@ import hashlib
 import json
 import math
 import sys
+import typing
 import warnings
 from pathlib import Path
 
@@ -38,7 +39,16 @@ from ..synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from ..synthetic.dataset import check_complete
 from ..training.device import resolve_device, use_threads
 from ..training.runs import RUN_FILES
-from ..training.train import CHOICES, TrainConfig, check_init, held_out_samples, run_data, train
+from ..training.train import (
+    CHOICES,
+    FINE_TUNE_LR,
+    PAPER_LR,
+    TrainConfig,
+    check_init,
+    held_out_samples,
+    run_data,
+    train,
+)
 from .bench import benchmark, format_benchmark, format_training_speed, training_speed
 from .doctor import doctor
 from .reproduce import reproduce
@@ -358,7 +368,7 @@ TRAIN_FLAGS = {
     "epochs": None,
     "batches_per_epoch": "an epoch = this many augmented batches",
     "batch_size": None,
-    "lr": "learning rate (Adam)",
+    "lr": f"learning rate (Adam; default {PAPER_LR:g}, or {FINE_TUNE_LR:g} with --init)",
     "split": None,
     "test_fraction": "held out for 'evaluate', never trained on",
     "val_fraction": "of the rest, for choosing best.pt",
@@ -381,10 +391,10 @@ def _add_train_flags(parser: argparse.ArgumentParser) -> None:
     can tell a flag given together with one that makes it unused (``--test-fraction``
     with ``--folds``).
     """
-    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    hints = typing.get_type_hints(TrainConfig)
     for name, help_text in TRAIN_FLAGS.items():
-        default = None if fields[name].default is dataclasses.MISSING else fields[name].default  # data: optional
-        kind = _text if default is None or isinstance(default, str) else type(default)  # None: a path
+        kind = next(t for t in typing.get_args(hints[name]) or (hints[name],) if t is not type(None))  # X | None: X
+        kind = _text if kind is str else kind
         parser.add_argument("--" + name.replace("_", "-"), type=kind, choices=CHOICES.get(name), help=help_text)
 
 

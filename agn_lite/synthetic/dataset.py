@@ -172,11 +172,17 @@ def _worker_pool(n: int):
         return
     # spawn, as reproduce's workers: a clean interpreter on every system; they end if this process is killed
     context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(workers, context, initializer=exit_with_parent, initargs=(os.getpid(),))
+    pool = ProcessPoolExecutor(workers, context, initializer=_start_worker, initargs=(os.getpid(),))
     try:
         yield pool
     finally:
         pool.shutdown(cancel_futures=True)  # after an error: the images not drawn yet are not drawn
+
+
+def _start_worker(parent: int) -> None:
+    """In a worker: one OpenCV thread (the pool already has a process per core); end with ``parent``."""
+    cv2.setNumThreads(1)
+    exit_with_parent(parent)
 
 
 def _draw_sample(index: int, seed: int) -> tuple[str, str, dict[str, bytes]]:

@@ -60,6 +60,10 @@ CHOICES = {
 }
 
 
+PAPER_LR = 1e-3  # Adam's learning rate in the paper (and GG-CNN's)
+FINE_TUNE_LR = 3e-4  # the default with --init
+
+
 @dataclass
 class TrainConfig:
     """Everything that defines a training run; stored in every checkpoint."""
@@ -70,7 +74,7 @@ class TrainConfig:
     epochs: int = 30
     batches_per_epoch: int = 50
     batch_size: int = 8
-    lr: float = 1e-3
+    lr: float | None = None  # Adam's learning rate; None: PAPER_LR from scratch, FINE_TUNE_LR with ``init``
     seed: int = 0  # initialisation, augmentation and batch order
     split_seed: int = 0  # which images are test / validation: the same for every ``seed``
     split: str | None = None  # "image" or "object"; None: "object" with folds (hold objects out), else "image"
@@ -92,6 +96,8 @@ class TrainConfig:
         # (Cornell photographs each object several times under consecutive ids): object-wise is its default.
         if self.split is None:
             self.split = "object" if self.folds else "image"
+        if self.lr is None:  # fine-tuning a few dozen real images overfits less at a lower rate (model card)
+            self.lr = FINE_TUNE_LR if self.init else PAPER_LR
 
     def validate(self) -> TrainConfig:
         """Check every setting (not the data folder) before any work; return self.
