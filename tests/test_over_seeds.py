@@ -64,3 +64,16 @@ def test_one_run_against_one_run_gets_no_verdict():
     a, b = summarise_runs([result(0.90, 0.80)]), summarise_runs([result(0.60, 0.50)])
     text = compare_runs("AGN", a, "FCN", b)
     assert "no verdict" in text and "beyond the spread" not in text
+
+
+def test_by_budget_groups_a_study_by_model_and_steps():
+    from agn_lite.analysis.over_seeds import by_budget
+
+    def run(model, steps, accuracy):
+        return {"model": model, "steps": steps, "accuracy": accuracy}
+
+    study = {"runs": [run("fcn", 5000, 90.0), run("agn", 5000, 96.0), run("agn", 1500, 88.0), run("agn", 5000, 92.0)]}
+    table = by_budget(study)
+    assert list(table) == ["agn", "fcn"] and list(table["agn"]) == [1500, 5000]  # sorted
+    assert table["agn"][5000] == spread([96.0, 92.0]) and table["agn"][1500]["sd"] is None  # one run: no spread
+    assert table["fcn"] == {5000: spread([90.0])}

@@ -167,10 +167,13 @@ def test_the_report_of_the_shipped_run_has_each_section_once_and_its_numbers():
 
     results = shipped_results()
     text = markdown_report(results)
-    for title in ("Table I:", "The paper's claims", "Does attention help", "What the gates", "Table II:", "Every run"):
+    titles = ("Table I:", "The paper's claims", "Does attention help", "What the gates", "What more training")
+    for title in (*titles, "Table II:", "Every run"):
         assert text.count(f"## {title}") == 1, title
     s = results["summary"]["agn"]["gt_centre"]["0.25"]
     row = "| AGN | measured, crop on labels (standard, leaks position), 3 seed(s) | "
     assert f"{row}{s['mean']:.1f} ± {s['sd']:.1f} ({s['min']:.0f}–{s['max']:.0f}) |" in text
     assert all(f"| {name} | " in text for name in results["runs"])  # every run's row
     assert sum(f"| {name} | " in text for name in results["runs"] if "alpha" in results["runs"][name]) == 6
+    more = results["more_training"]["agn"]["5000"]  # the budget study's AGN at 5,000 steps
+    assert f"{more['mean']:.1f} ± {more['sd']:.1f} ({more['min']:.0f}–{more['max']:.0f}), {more['n']} run(s) |" in text

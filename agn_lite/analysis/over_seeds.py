@@ -125,3 +125,18 @@ def per_seed(
             r["seed"]: round(100 * r["accuracy"][crop]["accuracy"][jaccard], 6) for r in runs
         }
     return table
+
+
+def by_budget(study: dict) -> dict:
+    """``{model: {steps: spread of its runs' accuracies}}`` of a budget study (``weights/budget_study.json``).
+
+    Steps ascending; notebook 03's figure and ``reproduce``'s report read it.
+    """
+    models = sorted({r["model"] for r in study["runs"]})
+    return {
+        model: {
+            steps: spread(r["accuracy"] for r in study["runs"] if r["model"] == model and r["steps"] == steps)
+            for steps in sorted({r["steps"] for r in study["runs"] if r["model"] == model})
+        }
+        for model in models
+    }

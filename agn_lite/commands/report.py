@@ -28,7 +28,7 @@ def _pct(x) -> str:
 
 def markdown_report(results: dict) -> str:
     """``report.md`` from a ``reproduce`` results.json: the measured tables beside the paper's, over seeds."""
-    sections = (_header, _table_i, _claims, _attention, _gates, _table_ii, _every_run, _figures)
+    sections = (_header, _table_i, _claims, _attention, _gates, _more_training, _table_ii, _every_run, _figures)
     return "\n".join(line for section in sections for line in section(results))
 
 
@@ -150,6 +150,29 @@ def _gates(results: dict) -> list[str]:
             f" | {100 * run['gates_mean']['accuracy'][STANDARD_KEY]:.1f}"
             f" | {100 * run['gates_ones']['accuracy'][STANDARD_KEY]:.1f} |"
         )
+    return lines
+
+
+def _more_training(results: dict) -> list[str]:
+    """The kit's budget study, shipped beside the weights: what longer runs than this one reached."""
+    study = results.get("more_training")
+    if not study:
+        return []
+    steps = sorted({int(k) for budgets in study.values() for k in budgets})
+    lines = [
+        "",
+        "## What more training buys (the kit's budget study, not this run)",
+        "",
+        "Test accuracy (%) at J > 0.25, gt_centre, on the embedded synthetic set's 50 test images, of runs "
+        "of the same recipe trained longer (`agn_lite/weights/budget_study.json`; the shipped checkpoints "
+        "are seed 0 of the 5,000-step runs):",
+        "",
+        "| model | " + " | ".join(f"{s:,} steps" for s in steps) + " |",
+        "|" + "---|" * (len(steps) + 1),
+    ]
+    for model, budgets in study.items():
+        cells = [f"{_cell(budgets[k])}, {budgets[k]['n']} run(s)" if k in budgets else "–" for k in map(str, steps)]
+        lines.append(f"| {LABELS.get(model, model)} | " + " | ".join(cells) + " |")
     return lines
 
 

@@ -39,8 +39,8 @@ from tqdm.auto import tqdm
 
 from ..analysis.alpha import alpha_statistics
 from ..analysis.claims import paper_claims
-from ..analysis.over_seeds import RUN_LABELS, compare_runs, runs_of, summarise_runs
-from ..checkpoint import atomic_write, load_model, read_checkpoint, write_json
+from ..analysis.over_seeds import RUN_LABELS, by_budget, compare_runs, runs_of, summarise_runs
+from ..checkpoint import atomic_write, budget_study, load_model, read_checkpoint, write_json
 from ..data import CROPS, GraspDataset
 from ..errors import InputError
 from ..evaluate import evaluate_model, label_ceiling
@@ -273,6 +273,8 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
         "speed": speed,
         "training_speed": train_speed,
         "label_ceiling": ceiling,
+        # measured once, with longer runs than this one (weights/budget_study.json): shipped, not this run's
+        "more_training": {m: {str(k): v for k, v in b.items()} for m, b in by_budget(budget_study()).items()},
     }
     results["paper_claims"] = paper_claims(results)
     write_json(out_dir / "results.json", results)

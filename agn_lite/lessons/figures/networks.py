@@ -6,7 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ... import checks
-from ...analysis.over_seeds import spread
+from ...analysis.over_seeds import by_budget, spread
 from ...maps import decode, detect_grasps
 from .common import PRED_COLOUR, _off
 from .representation import plot_rectangles
@@ -298,12 +298,10 @@ def plot_budget(study: dict, ax=None):
     """
     checks.not_empty(study.get("runs") if isinstance(study, dict) else study, "study['runs']", "training runs")
     ax = ax or plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)[1]
-    for model, colour in zip(sorted({r["model"] for r in study["runs"]}), ("tab:blue", "tab:orange", "tab:green")):
+    for (model, budgets), colour in zip(by_budget(study).items(), ("tab:blue", "tab:orange", "tab:green")):
         rows = [r for r in study["runs"] if r["model"] == model]
-        steps = sorted({r["steps"] for r in rows})
         ax.plot([r["steps"] for r in rows], [r["accuracy"] for r in rows], "o", color=colour, alpha=0.6)
-        means = [(s, spread(r["accuracy"] for r in rows if r["steps"] == s)) for s in steps]
-        ax.plot([s for s, _ in means], [m["mean"] for _, m in means], "-", color=colour, label=f"{model} (mean)")
+        ax.plot(list(budgets), [s["mean"] for s in budgets.values()], "-", color=colour, label=f"{model} (mean)")
     ax.set_xscale("log")
     ax.set_xlabel("training steps (batches of 8)")
     ax.set_ylabel("test accuracy at J > 0.25 (%)")
