@@ -15,6 +15,8 @@ the choices it leaves open, made explicit (the model card gives the measurements
 * **Two seeds**: ``split_seed`` picks the test and validation images, ``seed`` the initial
   weights, augmentation and batch order, so runs that differ in ``seed`` are scored on
   the same images.
+* **Fine-tuning** (``init``): the learning rate defaults to :data:`FINE_TUNE_LR`, below the
+  paper's, which scored better on held-out real objects (the model card).
 
 :func:`fit` is the loop itself. :func:`train` wraps it in a run folder: every epoch
 writes ``last.pt``, ``best.pt`` and ``history.json`` atomically and together,
