@@ -16,7 +16,8 @@ the choices it leaves open, made explicit (the model card gives the measurements
   weights, augmentation and batch order, so runs that differ in ``seed`` are scored on
   the same images.
 * **Fine-tuning** (``init``): the learning rate defaults to :data:`FINE_TUNE_LR`, below the
-  paper's, which scored better on held-out real objects (the model card).
+  paper's: never lower on held-out real objects over five seeds, though within the spread
+  (the model card).
 
 :func:`fit` is the loop itself. :func:`train` wraps it in a run folder: every epoch
 writes ``last.pt``, ``best.pt`` and ``history.json`` atomically and together,
@@ -63,7 +64,7 @@ CHOICES = {
 
 
 PAPER_LR = 1e-3  # Adam's learning rate in the paper (and GG-CNN's)
-FINE_TUNE_LR = 3e-4  # the default with --init
+FINE_TUNE_LR = 3e-4  # the default with --init (why, over five seeds: the model card's "On real images")
 
 
 @dataclass
@@ -98,7 +99,7 @@ class TrainConfig:
         # (Cornell photographs each object several times under consecutive ids): object-wise is its default.
         if self.split is None:
             self.split = "object" if self.folds else "image"
-        if self.lr is None:  # fine-tuning a few dozen real images overfits less at a lower rate (model card)
+        if self.lr is None:  # fine-tuning: see FINE_TUNE_LR
             self.lr = FINE_TUNE_LR if self.init else PAPER_LR
 
     def validate(self) -> TrainConfig:
