@@ -132,11 +132,7 @@ def by_budget(study: dict) -> dict:
 
     Steps ascending; notebook 03's figure and ``reproduce``'s report read it.
     """
-    models = sorted({r["model"] for r in study["runs"]})
-    return {
-        model: {
-            steps: spread(r["accuracy"] for r in study["runs"] if r["model"] == model and r["steps"] == steps)
-            for steps in sorted({r["steps"] for r in study["runs"] if r["model"] == model})
-        }
-        for model in models
-    }
+    groups: dict[str, dict[int, list]] = {}
+    for run in sorted(study["runs"], key=lambda r: (r["model"], r["steps"])):
+        groups.setdefault(run["model"], {}).setdefault(run["steps"], []).append(run["accuracy"])
+    return {model: {steps: spread(a) for steps, a in budgets.items()} for model, budgets in groups.items()}
