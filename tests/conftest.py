@@ -6,8 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from filelock import FileLock
 
 from agn_lite.grasp import Grasp
+from agn_lite.synthetic import ensure_dataset
 
 from .samples import write_sample
 
@@ -26,6 +28,18 @@ def cornell_dir() -> Path:
     if not any(CORNELL_SAMPLE.glob("pcd*cpos.txt")):
         pytest.skip(f"real Cornell samples not found at {CORNELL_SAMPLE}")
     return CORNELL_SAMPLE
+
+
+@pytest.fixture(scope="session")
+def synthetic_data(tmp_path_factory) -> Path:
+    """The embedded synthetic set (``data/synthetic``), generated on first use, once.
+
+    Under pytest-xdist every worker has its own session: a lock in the run's shared
+    temporary folder makes the first worker generate the set while the others wait
+    for it, instead of each generating it at the same time on a fresh clone.
+    """
+    with FileLock(tmp_path_factory.getbasetemp().parent / "synthetic-data.lock"):
+        return ensure_dataset(progress=False)
 
 
 def folder_state(folder: Path) -> dict:

@@ -3,7 +3,9 @@
 The execution test runs each notebook headless with nbclient, as CI does: a fresh kernel,
 ``AGN_LITE_QUICK=1``, a temporary copy (so the committed notebooks stay stripped and
 ``runs/`` folders land in the temporary folder), a timeout per cell. It fails on any
-error output and checks that each notebook drew figures (image/png outputs).
+error output and checks that each notebook drew figures (image/png outputs). Lessons 04
+and 05 are left to the browser test when it runs in the same session (it runs them top
+to bottom in JupyterLab: see ``tests/e2e/conftest.py``), so no lesson runs twice.
 """
 
 from __future__ import annotations
@@ -18,8 +20,6 @@ from pathlib import Path
 import nbformat
 import pytest
 from nbclient import NotebookClient
-
-from agn_lite.synthetic import ensure_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = REPO / "notebooks"
@@ -75,12 +75,6 @@ def test_doctor_is_mentioned_in_the_first_lesson():
     assert "doctor()" in nb.cells[0].source and "doctor" in nb.cells[1].source
 
 
-@pytest.fixture(scope="module")
-def synthetic_set():
-    """Generate the synthetic set once, before the first notebook (not inside its time budget)."""
-    return ensure_dataset(progress=False)
-
-
 def execute(path: Path, workdir: Path, monkeypatch, replace: tuple[str, str] | None = None):
     """Run a copy of ``path`` in ``workdir`` on a fresh kernel of *this* Python, in quick mode.
 
@@ -124,7 +118,7 @@ def execute(path: Path, workdir: Path, monkeypatch, replace: tuple[str, str] | N
     + [(NOTEBOOK_DIR / "03_fcn_vs_attention.ipynb", ("TRAIN = False", "TRAIN = True"))],
     ids=ids(NOTEBOOKS) + ["03-training-path"],
 )
-def test_runs_top_to_bottom_in_quick_mode(path, replace, tmp_path, monkeypatch, synthetic_set):
+def test_runs_top_to_bottom_in_quick_mode(path, replace, tmp_path, monkeypatch, synthetic_data):
     nb, seconds = execute(path, tmp_path, monkeypatch, replace)
     images, errors, warnings = 0, [], []
     for i, cell in enumerate(nb.cells):

@@ -18,6 +18,30 @@ CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = REPO_ROOT / "test-artifacts" / "e2e"
 
 
+# The lessons test_lessons.py runs top to bottom in JupyterLab, by the test that does it.
+LESSONS_RUN_IN_THE_BROWSER = {
+    "04_attention_maps": "test_04_attention_maps_view_shows_and_redraws",
+    "05_evaluation": "test_05_evaluation_jaccard_slider_changes_accuracy",
+}
+
+
+@pytest.hookimpl(trylast=True)  # after -m and -k have deselected what they deselect
+def pytest_collection_modifyitems(config, items):
+    """Each lesson runs once per session: where the browser will run lesson 04 or 05 top to
+    bottom (Chromium installed, its test selected), nbclient does not run it a second time.
+
+    Without Chromium, or with the browser tests deselected, nbclient runs every lesson.
+    """
+    if not CHROMIUM.exists():
+        return
+    selected = {item.originalname for item in items if "e2e" in item.keywords}
+    for item in items:
+        lesson = getattr(item, "callspec", None) and item.callspec.id
+        by = LESSONS_RUN_IN_THE_BROWSER.get(lesson)
+        if item.originalname == "test_runs_top_to_bottom_in_quick_mode" and by in selected:
+            item.add_marker(pytest.mark.skip(reason=f"run top to bottom in JupyterLab by test_lessons.py::{by}"))
+
+
 def pytest_configure(config):
     """Screenshots of failed tests go to ``test-artifacts/e2e/`` (unless ``--output`` /
     ``--screenshot`` were given; ``--screenshot on`` keeps one of every test).

@@ -61,11 +61,13 @@ def _png(rgb) -> bytes:
 
 
 @pytest.fixture(scope="module")
-def demo_server(tmp_path_factory):
-    """``python -m agn_lite demo --no-browser`` on a free port; stopped (with its kernels) afterwards."""
+def demo_server(tmp_path_factory, request):
+    """``python -m agn_lite demo --no-browser`` on a free port (the synthetic set generated
+    first, by ``synthetic_data``); stopped (with its kernels) afterwards."""
     reason = _missing()
     if reason:
         pytest.skip(reason)
+    request.getfixturevalue("synthetic_data")
     home = tmp_path_factory.mktemp("demo-home")
     port = _free_port()
     env = {

@@ -41,8 +41,6 @@ from jupyter_harness import (
 from playwright.sync_api import Error as PlaywrightError
 from playwright.sync_api import expect
 
-from agn_lite.synthetic import ensure_dataset
-
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # browser tests: the slow stage
 
 NOTEBOOK = ".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook"  # the notebook tab on show
@@ -55,13 +53,12 @@ THRESHOLD = re.compile(r"IoU > (\d\.\d\d) and angle within (\d+) deg")
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _lesson_inputs():
+def _lesson_inputs(synthetic_data):
     """The shipped weights must exist (the lessons load them); the synthetic set is
-    generated here, once, rather than inside the first notebook's cell timeout."""
+    generated before the first lesson (``synthetic_data``), not inside its cell timeout."""
     missing = [str(p.relative_to(REPO_ROOT)) for p in WEIGHTS if not p.is_file()]
     if missing:
         pytest.fail(f"shipped weights missing: {', '.join(missing)} (lessons 04/05 load them)", pytrace=False)
-    ensure_dataset(progress=False)
 
 
 def _stderr_outputs(page) -> list[str]:
