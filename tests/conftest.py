@@ -34,9 +34,10 @@ def cornell_dir() -> Path:
 def synthetic_data(tmp_path_factory) -> Path:
     """The embedded synthetic set (``data/synthetic``), generated on first use, once.
 
-    Under pytest-xdist every worker has its own session: a lock in the run's shared
-    temporary folder makes the first worker generate the set while the others wait
-    for it, instead of each generating it at the same time on a fresh clone.
+    Under pytest-xdist every worker has its own session: a lock in the folder above the
+    worker's temporary folder (the run's, shared by its workers) makes the first worker
+    generate the set while the others wait, instead of each generating it at once on a
+    fresh clone.
     """
     with FileLock(tmp_path_factory.getbasetemp().parent / "synthetic-data.lock"):
         return ensure_dataset(progress=False)
