@@ -29,7 +29,7 @@ def overlay_attention(
     ax.imshow(image)
     shown = ax.imshow(resized, cmap="inferno", vmin=lo, vmax=hi, alpha=opacity)
     ax.set_title(title, fontsize=9)
-    ax.axis("off")
+    _off(ax)
     return shown
 
 
@@ -43,7 +43,7 @@ def _image_with_labels(ax, image, truths, title: str) -> None:
     ax.imshow(image)
     plot_rectangles(ax, truths, linewidth=0.8)
     ax.set_title(title, fontsize=9)
-    ax.axis("off")
+    _off(ax)
 
 
 def draw_attention_grid(
@@ -104,7 +104,7 @@ def draw_alpha_scales(model, data, index: int = 0):
             plot_rectangles(ax, truths, linewidth=0.6)
             scale = f"stretched {lo:.2f}..{hi:.2f}" if stretch else "absolute 0..1"
             ax.set_title(f"alpha{gate} ({alpha.shape[1]}x{alpha.shape[0]})\n{scale}", fontsize=9)
-            ax.axis("off")
+            _off(ax)
             _colorbar(shown, ax)
     fig.tight_layout()
     return fig
@@ -143,7 +143,7 @@ def draw_gate_ablations(models: dict, data, index: int = 0):
             if grasps:
                 plot_rectangles(ax, grasps[:1], color=PRED_COLOUR)
             ax.set_title(f"{title}\nquality up to {q.max():.2f}", fontsize=9)
-            ax.axis("off")
+            _off(ax)
             ax.figure.colorbar(shown, ax=ax, fraction=0.046, pad=0.03, extend="max")
     fig.tight_layout()
     return fig

@@ -8,7 +8,13 @@ PRED_RGB = (255, 200, 0)  # predictions drawn into an image's pixels
 
 
 def _off(*axes) -> None:
+    """Hide the frame and ticks of picture panels.
+
+    The tick lists are emptied first: with only ``axis("off")`` matplotlib still lays out
+    the hidden ticks at every redraw, which made the explorers' updates slower.
+    """
     for ax in axes:
+        ax.set(xticks=[], yticks=[])
         ax.axis("off")
 
 

@@ -50,7 +50,7 @@ def show_maps(q, angle, width, rgb=None, axes=None, title: str = "", masked: boo
     if rgb is not None:
         axes[0].imshow(rgb)
         axes[0].set_title(image, fontsize=9)
-        axes[0].axis("off")
+        _off(axes[0])
     where, note = (q, "grey: q = 0, no grasp") if masked else (None, "")
     _map_panel(axes[-3], q, "viridis", (0, 1), quality)
     _map_panel(axes[-2], np.degrees(angle), "twilight", (-90, 90), angle_title, where, note, ANGLE_TICKS)
@@ -131,7 +131,7 @@ def draw_maps_view(crop: np.ndarray, rectangles, maps, shrink: float):
         axes[0].plot(*np.vstack([c, c[:1]]).T, "--", color="white", linewidth=0.8)
     axes[0].set(xlim=(-0.5, crop.shape[1] - 0.5), ylim=(crop.shape[0] - 0.5, -0.5))  # rectangles may cross the edge
     axes[0].set_title(f"crop, labels (dashed: x{shrink:.2f})", fontsize=9)
-    axes[0].axis("off")
+    _off(axes[0])
     show_maps(*maps, axes=axes[1:])
     return axes[0].figure
 

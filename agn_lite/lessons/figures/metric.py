@@ -9,7 +9,7 @@ import numpy as np
 
 from ... import checks
 from ...paper import JACCARDS
-from .common import FAIL_COLOUR, GT_COLOUR, PASS_COLOUR, PRED_COLOUR
+from .common import FAIL_COLOUR, GT_COLOUR, PASS_COLOUR, PRED_COLOUR, _off
 from .representation import plot_rectangles
 
 
@@ -78,6 +78,6 @@ def draw_metric_view(name: str, images, truths, grasps, results, jaccard: float,
         passed, _, reason = results[k]
         verdict, colour = ("PASS", PASS_COLOUR) if passed else ("FAIL", FAIL_COLOUR)
         a.set_title(f"image {k}: {verdict}\n{reason}", fontsize=8, color=colour)
-        a.axis("off")
+        _off(a)
     fig.tight_layout()
     return fig

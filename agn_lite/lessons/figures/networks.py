@@ -221,7 +221,7 @@ def _draw_architecture(ax, model, size: int, fontsize: float) -> None:
     ax.set_xlim(left - half_w - 0.05, right + half_w + 0.05)
     ax.set_ylim(7.4, -0.65)
     ax.set_aspect("auto")
-    ax.axis("off")
+    _off(ax)
 
 
 def plot_seed_spread(accuracies: dict, ax=None, n_images: int | None = None, jaccard: str = "0.25"):

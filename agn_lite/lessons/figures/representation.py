@@ -65,7 +65,7 @@ def draw_grasp(image: np.ndarray, grasp, ax=None, zoom: float | None = None):
         f"width {g.width:.0f} px, jaw {g.length:.0f} px",
         fontsize=9,
     )
-    ax.axis("off")
+    _off(ax)
     return ax
 
 
@@ -85,7 +85,7 @@ def draw_grasp_pair(image: np.ndarray, grasp, zoom: float | None = None):
     x0, y0 = g.x - zoom / 2, g.y - zoom / 2
     axes[0].plot([x0, x0 + zoom, x0 + zoom, x0, x0], [y0, y0, y0 + zoom, y0 + zoom, y0], ":", color="yellow")
     axes[0].set_title(f"the whole image ({image.shape[1]}x{image.shape[0]} px); dotted: the close-up", fontsize=9)
-    axes[0].axis("off")
+    _off(axes[0])
     draw_grasp(image, rect, axes[1], zoom=zoom)
     fig.tight_layout()
     return fig
