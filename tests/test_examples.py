@@ -35,6 +35,8 @@ def test_held_out_dataset(folder):
         ds = examples.held_out_dataset(CONFIG, crop=crop, data=folder)
         assert len(ds) == 2 and ds.crop == crop and ds.augmentation is None
     assert examples.held_out_dataset(CONFIG | {"input": "depth"}, data=folder).input == "depth"
+    whole = examples.held_out_dataset(CONFIG, data=folder).samples
+    assert examples.held_out_dataset(CONFIG, data=folder, limit=1).samples == whole[:1]  # quick mode's first images
 
 
 def test_crop_image_is_what_the_network_is_fed(folder):
@@ -135,6 +137,7 @@ def test_score_runs_scores_each_run_on_its_own_test_split(folder, tmp_path):
     assert header[:4] == ["model", "trained (batches)", "best epoch", "test images"] and len(header) == 7
     assert [r[:4] for r in rows] == [["seed 0", "3 × 5 = 15", 2, 2], ["seed 1", "3 × 5 = 15", 2, 2]]
     assert caption == "every run on the same 2 held-out test images"  # the seed does not move the split
+    assert [r[3] for r in examples.score_runs(runs, data=folder, limit=1)[1]] == [1, 1]
     runs["split 1"] = run("c", split_seed=1)
     same = examples.held_out_dataset(CONFIG, data=folder).samples
     other = examples.held_out_dataset(CONFIG | {"split_seed": 1}, data=folder).samples

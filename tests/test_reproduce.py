@@ -59,8 +59,16 @@ def test_reproduce_over_seeds_writes_report_and_results_and_reuses_runs(tiny_dat
     assert results["summary"]["agn"]["gt_centre"]["0.25"]["n"] == 2
     assert results["training_speed"]["steps_per_s"] > 0 and set(results["speed"]["models"]) == {"agn", "fcn", "ggcnn"}
     capsys.readouterr()
+    # the second call is about reusing the runs: its speed measurements and figures are the first call's again
+    monkeypatch.setattr(reproduce_module, "benchmark", lambda **_: results["speed"])
+    monkeypatch.setattr(reproduce_module, "training_speed", lambda **_: results["training_speed"])
+    monkeypatch.setattr(reproduce_module, "_figures", lambda *_: None)
     reproduce(data=tiny_dataset, quick=True, out_dir=out, device="cpu")
     assert capsys.readouterr().out.count("reusing the finished run") == len(runs)
+    again = json.loads((out / "results.json").read_text())
+    for name, run in again["runs"].items():  # the same runs, scored again (the loss may differ in its last bits)
+        for crop, scores in run["accuracy"].items():
+            assert scores["accuracy"] == results["runs"][name]["accuracy"][crop]["accuracy"], (name, crop)
 
 
 # --- faults ---------------------------------------------------------------------------------

@@ -221,12 +221,12 @@ def format_benchmark(result: dict) -> str:
 
 
 def training_speed(
-    device: str = "auto", steps: int = 60, warmup: int = 10, model: str = "agn", n_images: int = 16
+    device: str = "auto", steps: int = 60, warmup: int = 10, model: str = "agn", n_images: int = 8
 ) -> dict:
     """Training steps per second at the default batch size, data included, as ``train`` runs them.
 
-    A small synthetic set (``n_images``, generated into a temporary folder in about a
-    second) feeds the real loop: :func:`agn_lite.fit.epoch_loader` (crops, augmentation,
+    A small synthetic set (``n_images``, generated into a temporary folder in a few
+    seconds) feeds the real loop: :func:`agn_lite.fit.epoch_loader` (crops, augmentation,
     target maps) and :func:`agn_lite.fit.training_step` (forward, loss, backward,
     Adam). Images are decoded once and cached, as in a real run after its first epoch.
     Returns ``{"device", "model", "batch_size", "steps", "steps_per_s", "ms_per_step", "data_ms"}``;

@@ -42,16 +42,17 @@ from ..training.train import held_out_samples
 from .figures import depth_to_rgb
 
 
-def held_out_dataset(config: dict, crop: str = "gt_centre", data=None) -> GraspDataset:
+def held_out_dataset(config: dict, crop: str = "gt_centre", data=None, limit=None) -> GraspDataset:
     """The held-out test split of the training run described by a checkpoint's ``config``.
 
     The split is rebuilt from the run's settings (seed, split kind, fractions, image
     count) on ``data`` -- by default the kit's data folder, which is the synthetic set
     or ``$AGN_LITE_DATA`` (see :func:`agn_lite.synthetic.ensure_dataset`). Returns a
-    non-augmented :class:`~agn_lite.data.GraspDataset` with the given ``crop`` centring.
+    non-augmented :class:`~agn_lite.data.GraspDataset` with the given ``crop`` centring,
+    of the split's first ``limit`` images when ``limit`` is given (quick mode).
     Notebooks 03-05.
     """
-    test = held_out_samples(config, data or ensure_dataset(progress=False))
+    test = held_out_samples(config, data or ensure_dataset(progress=False))[:limit]
     return GraspDataset(test, config.get("output_size", 224), config.get("input", "rgb"), crop)
 
 
@@ -233,7 +234,7 @@ def seed_table(accuracies: dict) -> tuple[list, list]:
     return header, rows
 
 
-def score_runs(checkpoints: dict, jaccards=("0.25", "0.35"), data=None) -> tuple[list, list, str]:
+def score_runs(checkpoints: dict, jaccards=("0.25", "0.35"), data=None, limit=None) -> tuple[list, list, str]:
     """Score each checkpoint on its own held-out test split: ``(header, rows, caption)`` for a table.
 
     ``checkpoints`` maps a label to a checkpoint path (with its training history beside
@@ -244,7 +245,7 @@ def score_runs(checkpoints: dict, jaccards=("0.25", "0.35"), data=None) -> tuple
     run is scored on the test split its own config describes (:func:`held_out_dataset`
     on ``data``), never on images it trained on; the caption says whether all runs share
     those images (the same ``split_seed`` and data: they do, whatever their ``seed``).
-    Notebook 03.
+    ``limit`` scores the first images of each split only (quick mode). Notebook 03.
     """
     header = [
         "model",
@@ -258,7 +259,7 @@ def score_runs(checkpoints: dict, jaccards=("0.25", "0.35"), data=None) -> tuple
     for label, path in checkpoints.items():
         model, config = load_model(path)
         history = load_history(path)
-        test = held_out_dataset(config, data=data)
+        test = held_out_dataset(config, data=data, limit=limit)
         result = evaluate_model(model, test)
         epochs, per_epoch = config["epochs"], config["batches_per_epoch"]
         rows.append(
