@@ -3,6 +3,7 @@
 import asyncio
 import concurrent.futures
 import datetime
+import json
 import socket
 import struct
 import sys
@@ -282,11 +283,9 @@ def test_quality_above_1_is_explained_where_it_shows(models, scene, monkeypatch)
 
 
 def test_the_page_says_what_it_is_loading():
-    import nbformat
-
-    page = nbformat.read(demo.PAGE, as_version=4)
-    assert "20–60 s" in page.metadata["agn_loading"]
-    steps = {c.get("id"): c.metadata.get("agn_loading", "") for c in page.cells}
+    page = json.loads(demo.PAGE.read_text(encoding="utf-8"))  # not nbformat: see test_notebooks.read
+    assert "20–60 s" in page["metadata"]["agn_loading"]
+    steps = {c.get("id"): c["metadata"].get("agn_loading", "") for c in page["cells"]}
     assert "three AGNs" in steps["photo"] and "50 held-out test images" in steps["explorer-data"]
     template = (demo.OFFLINE_TEMPLATE / "index.html.j2").read_text()
     assert "window.voila_process" in template and 'metadata.get("agn_loading"' in template

@@ -17,9 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-import nbformat
 import pytest
-from nbclient import NotebookClient
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = REPO / "notebooks"
@@ -33,46 +31,65 @@ def ids(paths):
     return [p.stem for p in paths]
 
 
+def read(path: Path) -> dict:
+    """A notebook as plain JSON, each cell's source one string.
+
+    The fast tests read notebooks this way: nbformat imports jsonschema, whose URI grammar
+    takes about 3 s to build, in every test process that imports it.
+    """
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    for cell in nb["cells"]:
+        cell["source"] = "".join(cell["source"])  # a list of lines, or one string: joined either way
+    return nb
+
+
 def test_the_five_lessons_are_there():
     assert [p.stem for p in NOTEBOOKS] == EXPECTED
     for name in EXPECTED:
         assert (NOTEBOOK_DIR / "solutions" / f"{name}.py").is_file(), f"no solutions for {name}"
 
 
+@pytest.mark.slow  # in the stage that imports nbformat anyway, to run the lessons
+def test_the_lessons_are_valid_notebooks():
+    import nbformat  # here, not at the top (see read)
+
+    for path in NOTEBOOKS:
+        nbformat.validate(nbformat.read(path, as_version=4))
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=ids(NOTEBOOKS))
 def test_committed_without_outputs(path):
-    nb = nbformat.read(path, as_version=4)
-    nbformat.validate(nb)
-    for i, cell in enumerate(nb.cells):
-        if cell.cell_type == "code":
-            assert cell.outputs == [], f"{path.name} cell {i} has outputs: strip them before committing"
-            assert cell.execution_count is None, f"{path.name} cell {i} has an execution count"
-    assert "widgets" not in nb.metadata, f"{path.name} stores widget state in its metadata"
+    nb = read(path)
+    for i, cell in enumerate(nb["cells"]):
+        if cell["cell_type"] == "code":
+            assert cell["outputs"] == [], f"{path.name} cell {i} has outputs: strip them before committing"
+            assert cell["execution_count"] is None, f"{path.name} cell {i} has an execution count"
+    assert "widgets" not in nb["metadata"], f"{path.name} stores widget state in its metadata"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=ids(NOTEBOOKS))
 def test_shaped_like_a_lesson(path):
-    nb = nbformat.read(path, as_version=4)
-    code = [c for c in nb.cells if c.cell_type == "code"]
+    cells = read(path)["cells"]
+    code = [c["source"] for c in cells if c["cell_type"] == "code"]
     assert 10 <= len(code) <= 25, f"{path.name} has {len(code)} code cells (10-25 expected)"
-    first = nb.cells[0]
-    assert first.cell_type == "markdown"
-    text = first.source
+    first = cells[0]
+    assert first["cell_type"] == "markdown"
+    text = first["source"]
     body = text.split("\n", 1)[1].lstrip() if text.startswith("#") else text
     assert body.startswith("**Learning objectives"), f"{path.name} must start with its learning objectives"
     assert "Estimated time" in text and "AGN_LITE_DATA" in text
-    markdown = "\n".join(c.source for c in nb.cells if c.cell_type == "markdown")
+    markdown = "\n".join(c["source"] for c in cells if c["cell_type"] == "markdown")
     assert "## Summary" in markdown and "## Exercises" in markdown
-    assert "exercises.check_" in "\n".join(c.source for c in code), "at least one self-checked exercise"
-    for cell in code:  # notebooks call the package; they define no helpers except the exercises' stubs
-        for line in cell.source.splitlines():
+    assert "exercises.check_" in "\n".join(code), "at least one self-checked exercise"
+    for source in code:  # notebooks call the package; they define no helpers except the exercises' stubs
+        for line in source.splitlines():
             if line.startswith("def "):
-                assert "raise NotImplementedError" in cell.source, f"{path.name}: helper code belongs in agn_lite"
+                assert "raise NotImplementedError" in source, f"{path.name}: helper code belongs in agn_lite"
 
 
 def test_doctor_is_mentioned_in_the_first_lesson():
-    nb = nbformat.read(NOTEBOOK_DIR / "01_grasp_representation.ipynb", as_version=4)
-    assert "doctor()" in nb.cells[0].source and "doctor" in nb.cells[1].source
+    cells = read(NOTEBOOK_DIR / "01_grasp_representation.ipynb")["cells"]
+    assert "doctor()" in cells[0]["source"] and "doctor" in cells[1]["source"]
 
 
 def execute(path: Path, workdir: Path, monkeypatch, replace: tuple[str, str] | None = None):
@@ -80,6 +97,9 @@ def execute(path: Path, workdir: Path, monkeypatch, replace: tuple[str, str] | N
 
     ``replace=(old, new)`` edits the copy's code first (e.g. to take a lesson's other path).
     """
+    import nbformat  # here, not at the top (see read)
+    from nbclient import NotebookClient
+
     # A private kernelspec "python3" pointing at this interpreter: a system-wide python3
     # kernel from another environment must not be picked up. JUPYTER_PATH is searched first.
     spec = workdir / "jupyter" / "kernels" / "python3"

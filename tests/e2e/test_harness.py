@@ -8,7 +8,6 @@ raises, moves the slider, and expects the check to fail.
 
 import sys
 
-import nbformat
 import pytest
 from jupyter_harness import (
     REPO_ROOT,
@@ -39,6 +38,8 @@ slider
 
 
 def test_error_in_a_widget_callback_is_reported(page, jupyter_lab):
+    import nbformat  # here, not at the top: the fast stage collects this file too (see test_notebooks.read)
+
     notebook = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(BROKEN_SLIDER)])
     notebook.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     nbformat.write(notebook, jupyter_lab.root_dir / "broken_slider.ipynb")
