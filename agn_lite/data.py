@@ -173,8 +173,10 @@ class GraspDataset(torch.utils.data.Dataset):
     :func:`~agn_lite.grasp.load_cornell_rectangles`; ``self.dropped`` maps each label
     file that lost some to the reasons) and samples left without a positive are skipped
     (``self.skipped``, the count); one warning names the files, unless ``warn=False``
-    (see :func:`check_datasets`). Decoded images are cached in memory when
-    ``cache=True`` (about 2 MB per 640 x 480 RGB-D sample).
+    (see :func:`check_datasets`). With ``cache=True`` decoded images are kept in memory
+    (about 2 MB per 640 x 480 RGB-D sample), and so are the items of a dataset without
+    augmentation (1.4 MB each for RGB at 224 x 224): its crops never change, and a test
+    split is scored many times (seeds, gate ablations, Jaccard sweeps).
     Use :meth:`collate` as the DataLoader's ``collate_fn`` (rectangle counts vary).
     Introduced in notebook 02.
     """
@@ -224,6 +226,7 @@ class GraspDataset(torch.utils.data.Dataset):
         if not self.samples:
             raise InputError(f"no sample has a usable positive rectangle (in {_files(self.skipped_files)})")
         self._images: dict[int, tuple] = {}
+        self._items: dict[int, tuple] = {}
 
     def reseed(self, seed) -> None:
         """Restart the augmentation's random generator from ``seed`` (the trainer does it each epoch)."""
@@ -269,17 +272,22 @@ class GraspDataset(torch.utils.data.Dataset):
         return crop_transform(centre + shift, self.output_size, rotation, zoom)
 
     def __getitem__(self, index: int):
+        if index in self._items:
+            return self._items[index]
         rgb, depth = self.images(index)
         matrix = self.transform(index)
         rgb = warp_crop(rgb, matrix, self.output_size) if rgb is not None else None
         depth = warp_crop(depth, matrix, self.output_size) if depth is not None else None
         rects = [GraspRectangle(c).transformed(matrix) for c in self.rectangles[index]]
         corners = np.stack([r.corners for r in rects]).astype(np.float32)
-        return (
+        item = (
             torch.from_numpy(preprocess(rgb, depth, self.input)),
             torch.from_numpy(self.targets(rects)),
             torch.from_numpy(corners),
         )
+        if self.cache and self.augmentation is None:
+            self._items[index] = item
+        return item
 
     def targets(self, rectangles) -> np.ndarray:
         """The 4 target maps of ``rectangles`` (in crop pixels), ``target_stride`` times coarser than the crop."""

@@ -58,6 +58,18 @@ def test_evaluation_is_never_augmented(painted):
     assert all(torch.equal(u, v) for u, v in zip(a, b))
 
 
+def test_an_unaugmented_dataset_keeps_its_items_an_augmented_one_draws_anew(painted):
+    kept = GraspDataset(painted)
+    first = kept[0]
+    assert kept[0] is first  # the same crop every time: kept, not cut again
+    for cached, fresh in zip(first, GraspDataset(painted, cache=False)[0]):
+        assert torch.equal(cached, fresh)
+    uncached = GraspDataset(painted, cache=False)
+    assert uncached[0][0] is not uncached[0][0]
+    augmented = GraspDataset(painted, augment=True, seed=0)
+    assert not torch.equal(augmented[0][0], augmented[0][0])  # a new random transform each time
+
+
 def test_augmentation_moves_image_labels_and_maps_together(painted):
     ds = GraspDataset(painted, augment=True, seed=3)
     seen = set()
