@@ -31,6 +31,18 @@ def lines_of(ax, colour):
     return [line for line in ax.lines if line.get_color() == colour]
 
 
+def pieces(line) -> list[np.ndarray]:
+    """The polylines of a matplotlib line, whose pieces NaN points separate (as plot_rectangles draws)."""
+    xy = np.column_stack([line.get_xdata(), line.get_ydata()]).astype(float)
+    ends = [*np.flatnonzero(np.isnan(xy[:, 0])), len(xy)]
+    return [xy[start + 1 : end] for start, end in zip([-1, *ends], ends) if end > start + 1]
+
+
+def rectangles_of(ax, colour) -> int:
+    """How many rectangles are drawn in ``colour`` on ``ax``: the closed outlines (5 points, first = last)."""
+    return sum(len(p) == 5 and np.allclose(p[0], p[-1]) for line in lines_of(ax, colour) for p in pieces(line))
+
+
 def image_data():
     """Three 224 x 224 images, one label each, with their network inputs."""
     rng = np.random.default_rng(0)
@@ -64,20 +76,24 @@ def test_draw_grasps_paints_the_rectangle_into_a_copy():
     )
 
 
-def test_plot_rectangles_draws_outline_and_two_jaws_each():
+def test_plot_rectangles_draws_every_outline_and_jaw_in_two_lines():
     _, ax = plt.subplots()
     rects = [Grasp(50, 50, 0.0, 40, 20), Grasp(80, 60, 1.0, 30, 10).to_rectangle()]
     figures.plot_rectangles(ax, rects, color="red", label="labels", linewidth=2)
-    assert len(ax.lines) == 6  # per rectangle: the closed outline and the two jaw plates
-    outline, jaws = ax.lines[0], ax.lines[1:3]
-    corners = rects[0].to_rectangle().corners
-    assert np.column_stack([outline.get_xdata(), outline.get_ydata()]) == pytest.approx(corners[[0, 1, 2, 3, 0]])
+    outline, jaws = ax.lines  # two lines however many rectangles
+    corners = [rects[0].to_rectangle().corners, rects[1].corners]
+    assert len(pieces(outline)) == 2 and rectangles_of(ax, "red") == 2
+    for piece, c in zip(pieces(outline), corners):
+        assert piece == pytest.approx(c[[0, 1, 2, 3, 0]])
     # the jaw plates are the edges p1-p2 and p3-p0, drawn thicker than the outline, which has the width asked for
-    for jaw, (a, b) in zip(jaws, ((1, 2), (3, 0))):
-        assert np.column_stack([jaw.get_xdata(), jaw.get_ydata()]) == pytest.approx(corners[[a, b]])
-        assert jaw.get_linewidth() > outline.get_linewidth() == 2
+    assert len(pieces(jaws)) == 4
+    for piece, (c, (a, b)) in zip(pieces(jaws), [(c, edge) for c in corners for edge in ((1, 2), (3, 0))]):
+        assert piece == pytest.approx(c[[a, b]])
+    assert jaws.get_linewidth() > outline.get_linewidth() == 2
     assert [line.get_label() for line in ax.lines].count("labels") == 1
     assert all(line.get_color() == "red" for line in ax.lines)
+    figures.plot_rectangles(ax, [])
+    assert len(ax.lines) == 2  # nothing to draw, nothing drawn
 
 
 def test_draw_grasp_labels_corners_and_zooms():
@@ -89,7 +105,7 @@ def test_draw_grasp_labels_corners_and_zooms():
     assert [t.get_text() for t in labels] == [" p0", " p1", " p2", " p3"]
     assert ax.get_xlim() == pytest.approx((110, 190)) and ax.get_ylim() == pytest.approx((140, 60))
     assert "angle 30 deg" in ax.get_title() and "width 60 px" in ax.get_title()
-    assert len(ax.images) == 1 and len(lines_of(ax, figures.GT_COLOUR)) == 3
+    assert len(ax.images) == 1 and rectangles_of(ax, figures.GT_COLOUR) == 1
 
 
 def test_draw_grasp_pair_shows_the_close_up_square():
@@ -106,8 +122,8 @@ def test_draw_labels_keeps_positives_and_negatives_apart_close_up():
     fig = figures.draw_labels(np.zeros((480, 640, 3), np.uint8), positives, negatives, margin=10)
     whole, good, bad = fig.axes
     assert len(whole.lines) == 1 and whole.lines[0].get_linestyle() == ":"  # the close-ups' square, no rectangle
-    assert len(lines_of(good, figures.GT_COLOUR)) == 6 and not lines_of(good, figures.FAIL_COLOUR)
-    assert len(lines_of(bad, figures.FAIL_COLOUR)) == 3 and not lines_of(bad, figures.GT_COLOUR)
+    assert rectangles_of(good, figures.GT_COLOUR) == 2 and not lines_of(good, figures.FAIL_COLOUR)
+    assert rectangles_of(bad, figures.FAIL_COLOUR) == 1 and not lines_of(bad, figures.GT_COLOUR)
     default = inspect.signature(figures.plot_rectangles).parameters["linewidth"].default
     assert good.lines[0].get_linewidth() < default  # thinner than plot_rectangles' default: many rectangles
     corners = np.concatenate([g.to_rectangle().corners for g in positives] + [negatives[0].corners])
@@ -239,8 +255,8 @@ def test_plot_comparison_one_row_per_image_one_column_per_model():
         "A: quality + best grasp",
         "B: quality + best grasp",
     ]
-    assert len(lines_of(axes[0][0], figures.GT_COLOUR)) == 3
-    assert len(lines_of(axes[1][1], figures.PRED_COLOUR)) == 3  # the best grasp, found in the quality map
+    assert rectangles_of(axes[0][0], figures.GT_COLOUR) == 1
+    assert rectangles_of(axes[1][1], figures.PRED_COLOUR) == 1  # the best grasp, found in the quality map
 
 
 # --- notebook 04 --------------------------------------------------------------------------
@@ -319,7 +335,7 @@ def test_draw_alpha_scales_absolute_and_stretched(agn):
         lo, hi = (alpha.min(), alpha.max()) if stretch else (0.0, 1.0)
         assert shown.get_clim() == pytest.approx((lo, hi))
         assert ax.get_title().startswith(f"alpha{gate} ({alpha.shape[1]}x{alpha.shape[0]})")
-        assert ("stretched" in ax.get_title()) == stretch and len(lines_of(ax, figures.GT_COLOUR)) == 3
+        assert ("stretched" in ax.get_title()) == stretch and rectangles_of(ax, figures.GT_COLOUR) == 1
 
 
 def test_draw_gate_ablations_rows_columns_and_raw_quality(agn):
@@ -375,7 +391,7 @@ def test_draw_attention_view_titles_and_ranges():
         "quality + best grasp (gate 2 off)",
         "quality change vs all gates on",
     ]
-    assert panels[3].images[0].get_clim() == (-0.5, 0.5) and len(lines_of(panels[2], figures.PRED_COLOUR)) == 3
+    assert panels[3].images[0].get_clim() == (-0.5, 0.5) and rectangles_of(panels[2], figures.PRED_COLOUR) == 1
     # alpha = 1 everywhere is shown as constant: on 0..1, no "+1" offset over the title, no +-0.0004 ticks
     assert panels[1].images[1].get_clim() == (0.0, 1.0)
     alpha_bar = colorbar_texts(fig)[0]

@@ -30,13 +30,20 @@ def draw_grasps(rgb: np.ndarray, items, color=PRED_RGB, thickness: int = 2) -> n
 
 
 def plot_rectangles(ax, items, color=GT_COLOUR, label: str | None = None, linewidth: float = 1.5):
-    """Draw grasps/rectangles on a matplotlib axis; jaw plates drawn thicker (notebook 01)."""
-    for i, item in enumerate(items):
-        c = as_rectangle(item).corners
-        closed = np.vstack([c, c[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], color=color, linewidth=linewidth, label=label if i == 0 else None)
-        for a, b in ((1, 2), (3, 0)):
-            ax.plot(c[[a, b], 0], c[[a, b], 1], color=color, linewidth=linewidth * 2.5)
+    """Draw grasps/rectangles on a matplotlib axis; jaw plates drawn thicker (notebook 01).
+
+    Two lines however many rectangles: the closed outlines, then the jaw plates (the
+    edges p1-p2 and p3-p0), each piece ended by a NaN point, where matplotlib lifts the
+    pen. (Three lines per rectangle made an explorer's redraw slow on Cornell's many labels.)
+    """
+    corners = [as_rectangle(item).corners for item in items]
+    if not corners:
+        return
+    gap = np.full((1, 2), np.nan)
+    outlines = np.vstack([np.vstack([c, c[:1], gap]) for c in corners])
+    jaws = np.vstack([np.vstack([c[[1, 2]], gap, c[[3, 0]], gap]) for c in corners])
+    ax.plot(outlines[:, 0], outlines[:, 1], color=color, linewidth=linewidth, label=label)
+    ax.plot(jaws[:, 0], jaws[:, 1], color=color, linewidth=linewidth * 2.5)
 
 
 def draw_grasp(image: np.ndarray, grasp, ax=None, zoom: float | None = None):
