@@ -45,6 +45,7 @@ from ..lessons.examples import collect, held_out_dataset
 from ..lessons.explorers import attention_explorer, metric_explorer
 from ..lessons.figures import draw_grasps
 from ..synthetic import ensure_dataset
+from ..training.device import use_threads
 from .upload import ACCEPT, MAX_BYTES, MAX_PIXELS, MIN_SIDE, NETWORK_SIDE, decode_upload, shrink_for_network
 
 #: How many grasps are drawn on an uploaded photo (the best ones, best first).
@@ -71,7 +72,12 @@ ERROR_COLOUR = "#d62728"
 
 
 def load_models(checkpoints: dict = CHECKPOINTS) -> dict:
-    """The shipped AGNs of ``checkpoints`` (:data:`CHECKPOINTS` or :data:`PHOTO_CHECKPOINTS`), by page name."""
+    """The shipped AGNs of ``checkpoints`` (:data:`CHECKPOINTS` or :data:`PHOTO_CHECKPOINTS`), by page name.
+
+    The page's first work, so it also applies the kit's thread policy in the page's kernel
+    (the ``demo`` command's own process applies it to itself only).
+    """
+    use_threads()
     return {
         name: load_model(pretrained_path(stem, "rgb"), model="agn", input="rgb")[0]
         for name, stem in checkpoints.items()

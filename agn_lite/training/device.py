@@ -2,8 +2,9 @@
 
 :func:`resolve_device` turns ``--device auto|cpu|cuda[:N]`` into a device, never a
 hard-coded ``cuda:0``. :func:`use_threads` is the kit's CPU policy, applied when work
-starts, never at import: by the command line and reproduce's workers, and by ``train``
-and the benchmarks (:func:`ensure_threads`) unless the process already chose. Torch gets
+starts, never at import: by the command line, reproduce's workers, the lessons' first
+cells and the instructor page's kernel, and by ``train`` and the benchmarks
+(:func:`ensure_threads`) unless the process already chose. Torch gets
 half the cores, at least one, and OpenCV one thread: the kit's thin layers are too
 little work to share between threads, and torch's spinning OpenMP threads collapse when
 another process is busy (measured: the model card's "Speed settings"). ``python -m
