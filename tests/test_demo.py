@@ -3,7 +3,6 @@
 import asyncio
 import concurrent.futures
 import datetime
-import json
 import socket
 import struct
 import sys
@@ -23,6 +22,8 @@ from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp
 from agn_lite.inference import GraspDetector
 from agn_lite.synthetic import render_scene
+
+from .test_notebooks import read as read_notebook  # as JSON: nbformat takes 3 s to import
 
 
 def encode(rgb: np.ndarray, suffix: str = ".png", params=()) -> bytes:
@@ -283,7 +284,7 @@ def test_quality_above_1_is_explained_where_it_shows(models, scene, monkeypatch)
 
 
 def test_the_page_says_what_it_is_loading():
-    page = json.loads(demo.PAGE.read_text(encoding="utf-8"))  # not nbformat: see test_notebooks.read
+    page = read_notebook(demo.PAGE)
     assert "20–60 s" in page["metadata"]["agn_loading"]
     steps = {c.get("id"): c["metadata"].get("agn_loading", "") for c in page["cells"]}
     assert "three AGNs" in steps["photo"] and "50 held-out test images" in steps["explorer-data"]
