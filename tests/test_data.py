@@ -62,9 +62,9 @@ def test_an_unaugmented_dataset_keeps_its_items_an_augmented_one_draws_anew(pain
     kept = GraspDataset(painted)
     first = kept[0]
     assert kept[0] is first  # the same crop every time: kept, not cut again
-    for cached, fresh in zip(first, GraspDataset(painted, cache=False)[0]):
-        assert torch.equal(cached, fresh)
     uncached = GraspDataset(painted, cache=False)
+    for cached, fresh in zip(first, uncached[0]):
+        assert torch.equal(cached, fresh)
     assert uncached[0][0] is not uncached[0][0]
     augmented = GraspDataset(painted, augment=True, seed=0)
     assert not torch.equal(augmented[0][0], augmented[0][0])  # a new random transform each time
