@@ -39,8 +39,13 @@ def pieces(line) -> list[np.ndarray]:
 
 
 def rectangles_of(ax, colour) -> int:
-    """How many rectangles are drawn in ``colour`` on ``ax``: the closed outlines (5 points, first = last)."""
-    return sum(len(p) == 5 and np.allclose(p[0], p[-1]) for line in lines_of(ax, colour) for p in pieces(line))
+    """How many rectangles are drawn in ``colour`` on ``ax``: the closed outlines (5 points, first = last),
+    each with its two jaw plates (2 points each)."""
+    parts = [p for line in lines_of(ax, colour) for p in pieces(line)]
+    outlines = sum(len(p) == 5 and np.allclose(p[0], p[-1]) for p in parts)
+    jaws = sum(len(p) == 2 for p in parts)
+    assert jaws == 2 * outlines, f"{outlines} outline(s) in {colour} but {jaws} jaw plate(s)"
+    return outlines
 
 
 def image_data():
