@@ -203,12 +203,13 @@ def test_patient_channel_waits_returns_and_times_out():
     sender.connect(f"tcp://127.0.0.1:{receiver.bind_to_random_port('tcp://127.0.0.1')}")
     session = Session()
     channel = demo.PatientChannel(receiver, session)
+    channel.slice_s = 0.1  # the server's 1-second slices, shortened so that the test waits less
 
     async def exchange():
         with pytest.raises(Empty):
-            await channel.get_msg(timeout=0.2)
-        asyncio.get_running_loop().call_later(1.5, session.send, sender, "status", {"execution_state": "idle"})
-        return await channel.get_msg()  # no timeout: waits over more than one 1-second slice
+            await channel.get_msg(timeout=0.25)  # more than one slice, then no message: Empty
+        asyncio.get_running_loop().call_later(0.35, session.send, sender, "status", {"execution_state": "idle"})
+        return await channel.get_msg()  # no timeout: waits over more than one slice
 
     try:
         # In a thread of its own: after the browser tests, Playwright's event loop runs in this one.

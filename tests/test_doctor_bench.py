@@ -1,5 +1,6 @@
 import torch
 
+from agn_lite.commands import bench
 from agn_lite.commands.bench import (
     benchmark,
     format_benchmark,
@@ -24,7 +25,8 @@ def test_doctor_flags_a_widget_version_mismatch():
     assert set(versions()) >= {"ipywidgets", "jupyterlab_widgets", "jupyterlab", "torch"}
 
 
-def test_benchmark_reports_every_model_and_stage():
+def test_benchmark_reports_every_model_and_stage(monkeypatch):
+    monkeypatch.setattr(bench, "MIN_WARMUP_S", 0.0)  # the half second of warm-up per model is for real timings
     result = benchmark(device="cpu", runs=2, warmup=1)
     assert set(result["models"]) == {"agn", "fcn", "ggcnn"} and "CPU" in result["device"]
     for r in result["models"].values():

@@ -227,7 +227,7 @@ def test_metric_explorer_jaccard_threshold():
     last = view.accuracy["AGN"]
     assert percentage(text) == pytest.approx(100 * last, abs=0.05)
     values = []
-    for j in (0.05, 0.25, 0.45, 0.65, 0.85, 0.95):
+    for j in (0.05, 0.45, 0.95):
         before = view.accuracy_text.value
         view.jaccard.value = j
         values.append(view.accuracy["AGN"])

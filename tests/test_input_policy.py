@@ -106,16 +106,16 @@ def test_a_data_folder_with_a_pixel_bomb_is_refused_in_one_line(world, tiny_data
 
 
 def test_a_large_photo_is_shrunk_first_and_says_so(world, tmp_path, capsys):
-    photo = np.full((6000, 8000, 3), 90, np.uint8)
-    cv2.rectangle(photo, (3500, 2500), (4500, 3500), (250, 250, 250), -1)
+    photo = np.full((3000, 4000, 3), 90, np.uint8)  # a phone photo
+    cv2.rectangle(photo, (1750, 1250), (2250, 1750), (250, 250, 250), -1)
     cv2.imwrite(str(tmp_path / "photo.jpg"), photo)
     code = main(["predict", str(tmp_path / "photo.jpg"), "--checkpoint", str(world / "fcn.pt"), "--n", "3"])
     out = capsys.readouterr().out
-    assert code == 0 and "is 8000 x 6000 px: shrunk to 640 x 480 px" in out, out
+    assert code == 0 and "is 4000 x 3000 px: shrunk to 640 x 480 px" in out, out
     code = main(["predict", str(tmp_path / "photo.jpg"), "--checkpoint", str(world / "fcn.pt"), "--json"])
     result = json.loads(capsys.readouterr().out)
-    assert result["size"] == [8000, 6000] and result["network_scale"] == 0.08
-    assert all(0 <= g["x"] <= 8000 and 0 <= g["y"] <= 6000 for g in result["grasps"])  # the original's pixels
+    assert result["size"] == [4000, 3000] and result["network_scale"] == 0.16
+    assert all(0 <= g["x"] <= 4000 and 0 <= g["y"] <= 3000 for g in result["grasps"])  # the original's pixels
 
 
 def test_hidden_folders_are_not_searched(tiny_dataset_copy):

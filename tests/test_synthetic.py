@@ -89,10 +89,10 @@ def test_same_seed_gives_byte_identical_files_and_another_seed_differs(dataset, 
     out, _ = dataset
     again, other = tmp_path / "again", tmp_path / "other"
     synthetic.generate_dataset(again, n=N, seed=0, progress=False)
-    synthetic.generate_dataset(other, n=N, seed=1, progress=False)
+    synthetic.generate_dataset(other, n=3, seed=1, progress=False)  # three images are enough to differ
     assert _hashes(again) == _hashes(out)
     first, second = _hashes(out), _hashes(other)
-    for k in range(N):
+    for k in range(3):
         for suffix in SUFFIXES:
             name = f"pcd{100 + k:04d}{suffix}"
             assert first[name] != second[name], name

@@ -385,11 +385,13 @@ class PatientChannel(AsyncZMQSocketChannel):
     a missed wake-up costs at most a second.
     """
 
+    slice_s = 1.0  # how long one look at the socket waits
+
     async def get_msg(self, timeout: float | None = None) -> dict:
         """The next message, waiting at most ``timeout`` seconds (None: as long as it takes)."""
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
-            wait = 1.0 if deadline is None else min(1.0, max(0.0, deadline - time.monotonic()))
+            wait = self.slice_s if deadline is None else min(self.slice_s, max(0.0, deadline - time.monotonic()))
             if await self.socket.poll(int(wait * 1000)):
                 return await self._recv()
             if deadline is not None and time.monotonic() >= deadline:
