@@ -136,11 +136,15 @@ def test_switch_gates_replaces_alpha_and_restores_it_even_after_an_error():
     torch.manual_seed(6)
     agn = AGN().eval()
     x = torch.randn(2, 3, 64, 64)
+    x[1] *= 3  # two images whose α differ: "mean" is each image's own mean, not the batch's
     with torch.no_grad():
+        agn.gate2.psi.weight.mul_(20)  # at initialisation α is nearly constant (sd 0.0005); now it varies
         maps, alphas = agn(x, return_attention=True)
+        own_means = alphas[2].mean(dim=(2, 3), keepdim=True)
+        assert abs(own_means[0] - own_means[1]) > 1e-3
         with switch_gates(agn, "mean", 2):  # gate 2 is the first gate: its inputs are the same as trained
             _, flat = agn(x, return_attention=True)
-        torch.testing.assert_close(flat[2], alphas[2].mean(dim=(2, 3), keepdim=True).expand_as(alphas[2]))
+        torch.testing.assert_close(flat[2], own_means.expand_as(alphas[2]))
         with switch_gates(agn, "ones", 2):
             _, passed = agn(x, return_attention=True)
         assert torch.equal(passed[2], torch.ones_like(alphas[2]))

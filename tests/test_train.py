@@ -13,7 +13,7 @@ import agn_lite.training.train as train_module
 from agn_lite.checkpoint import load_model, read_checkpoint, save_checkpoint
 from agn_lite.errors import InputError
 from agn_lite.evaluate import evaluate_model
-from agn_lite.fit import epoch_indices
+from agn_lite.fit import epoch_indices, lr_schedule
 from agn_lite.models import build_model
 from agn_lite.training.train import TrainConfig, train
 
@@ -26,6 +26,27 @@ def tiny_config(data, **overrides):
 
 def weights(path):
     return torch.load(path, weights_only=True)["state_dict"]
+
+
+@pytest.mark.parametrize("schedule", ["cosine", "constant"])
+def test_the_learning_rate_falls_to_zero_over_the_run_or_stays(schedule):
+    config = TrainConfig(data="unused", epochs=2, batches_per_epoch=4, lr=0.01, schedule=schedule)
+    optimiser = torch.optim.SGD(torch.nn.Linear(1, 1).parameters(), lr=config.lr)
+    steps = lr_schedule(optimiser, config)
+    rates = []
+    for _ in range(8):  # the run's 2 x 4 steps, as fit takes them
+        rates.append(optimiser.param_groups[0]["lr"])
+        optimiser.step()
+        steps.step()
+    rates.append(optimiser.param_groups[0]["lr"])
+    if schedule == "constant":
+        assert rates == [0.01] * 9
+    else:  # a half cosine: the full rate, half of it halfway, nothing at the end, falling all along
+        assert rates[0] == 0.01 and rates[4] == pytest.approx(0.005) and rates[8] == pytest.approx(0.0, abs=1e-12)
+        assert all(a > b for a, b in zip(rates, rates[1:]))
+    resumed = torch.optim.SGD(torch.nn.Linear(1, 1).parameters(), lr=config.lr)
+    lr_schedule(resumed, config, start_step=4)  # a run resumed after epoch 1 continues the schedule
+    assert resumed.param_groups[0]["lr"] == pytest.approx(rates[4])
 
 
 def test_training_writes_checkpoints_and_history(tiny_dataset, tmp_path):
