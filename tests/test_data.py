@@ -89,6 +89,20 @@ def test_augmentation_moves_image_labels_and_maps_together(painted):
     assert len(seen) > 10  # rotations really vary
 
 
+def test_coarse_targets_sit_where_the_full_size_ones_do_with_widths_in_crop_pixels(tmp_path):
+    # Training compares the AGN's H/4 maps with targets drawn on that grid (target_stride=4).
+    write_sample(tmp_path, "0100", [Grasp(320, 240, 0.4, 90, 30)])
+    samples = find_cornell_samples(tmp_path)
+    _, fine, _ = GraspDataset(samples, crop="gt_centre")[0]
+    _, coarse, _ = GraspDataset(samples, crop="gt_centre", target_stride=4)[0]
+    assert coarse.shape == (4, 56, 56)
+    # One rectangle centred on the crop: coarse cell j covers crop pixels 4j .. 4j + 3, centre 4j + 1.5
+    for targets, to_crop in ((fine, lambda c: c), (coarse, lambda c: 4 * c + 1.5)):
+        rows, cols = np.nonzero(targets[0].numpy())
+        np.testing.assert_allclose(to_crop(np.array([cols.mean(), rows.mean()])), [111.5, 111.5], atol=0.25)
+        np.testing.assert_allclose(targets[3].numpy()[rows, cols], 90 / 150, rtol=1e-4)  # opening / 150
+
+
 def test_missing_depth_is_a_clear_error(tmp_path):
     write_sample(tmp_path, "0100", [Grasp(300, 250, 0, 40, 20)], depth=False)
     with pytest.raises(InputError, match=r"pcd0100d\.tiff.*missing"):
