@@ -72,11 +72,12 @@ def test_an_unaugmented_dataset_keeps_its_items_an_augmented_one_draws_anew(pain
 
 def test_augmentation_moves_image_labels_and_maps_together(painted):
     ds = GraspDataset(painted, augment=True, seed=3)
-    seen = set()
+    seen, widths = set(), []
     for _ in range(20):
         x, y, corners = ds[0]
         rects = [GraspRectangle(c) for c in corners.numpy()]
         seen.add(round(rects[0].angle, 3))
+        widths.append(rects[0].width)
         # The maps decoded at their peak still match the moved rectangles ...
         q, angle, width = decode(*y.numpy())
         assert is_correct(detect_grasps(q, angle, width), rects)
@@ -87,6 +88,8 @@ def test_augmentation_moves_image_labels_and_maps_together(painted):
             if 0 <= cx < 224 and 0 <= cy < 224:
                 assert brightness[cy, cx] > brightness.mean() + 0.2
     assert len(seen) > 10  # rotations really vary
+    zooms = np.array(widths) / 60  # the painted grasp's opening is 60 px
+    assert zooms.min() < 0.95 and zooms.max() > 1.05 and np.all((zooms > 1 / 1.26) & (zooms < 1.26))  # in and out
 
 
 def test_coarse_targets_sit_where_the_full_size_ones_do_with_widths_in_crop_pixels(tmp_path):

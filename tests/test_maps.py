@@ -59,6 +59,9 @@ def test_detect_two_peaks_best_first_and_suppress_neighbours():
     assert [(g.x, g.y) for g in grasps] == [(80, 70), (20, 20)]  # (25, 25) is within 10 px of a better peak
     assert grasps[0].quality == pytest.approx(0.9) and grasps[0].length == pytest.approx(20)
     assert detect_grasps(q, angle, width, threshold=0.9) == []  # strictly above the threshold
+    twins = np.zeros_like(q)
+    twins[50, 50] = twins[50, 56] = 0.7  # equal, apart: each the maximum of its square, so the distance rule decides
+    assert [(g.x, g.y) for g in detect_grasps(twins, angle, width, n=5, min_distance=10)] == [(50, 50)]
 
 
 def test_plateau_gives_one_grasp_at_its_centre():
