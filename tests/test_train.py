@@ -32,12 +32,12 @@ def weights(path):
 def test_the_learning_rate_falls_to_zero_over_the_run_or_stays(schedule):
     config = TrainConfig(data="unused", epochs=2, batches_per_epoch=4, lr=0.01, schedule=schedule)
     optimiser = torch.optim.SGD(torch.nn.Linear(1, 1).parameters(), lr=config.lr)
-    steps = lr_schedule(optimiser, config)
+    scheduler = lr_schedule(optimiser, config)
     rates = []
     for _ in range(8):  # the run's 2 x 4 steps, as fit takes them
         rates.append(optimiser.param_groups[0]["lr"])
         optimiser.step()
-        steps.step()
+        scheduler.step()
     rates.append(optimiser.param_groups[0]["lr"])
     if schedule == "constant":
         assert rates == [0.01] * 9
