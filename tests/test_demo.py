@@ -186,7 +186,7 @@ def test_shipped_runs_share_one_test_split():
 def test_explorers_on_a_small_folder(models, tiny_dataset, monkeypatch):
     monkeypatch.setenv("AGN_LITE_QUICK", "1")
     status = demo.explorer_status()
-    assert "5–15 s" in status.value and "1–4 minutes" in status.value and "a few seconds" not in status.value
+    assert "5–15 s" in status.value and "35 s to 4 minutes" in status.value and "a few seconds" not in status.value
     data = demo.explorer_data(models, status, folder=tiny_dataset)
     assert set(data.grasps) == set(demo.CHECKPOINTS) and 1 <= len(data.images) <= 8
     assert "held-out test images" in status.value

@@ -296,7 +296,7 @@ def explorer_status() -> widgets.HTML:
     return widgets.HTML(
         "Loading the explorers' test images and running both synthetic AGNs on them: 5–15 s on a 2-core "
         "laptop. <b>On this machine's very first start the synthetic data set is generated first: "
-        "1–4 minutes</b>."
+        "35 s to 4 minutes</b>."
     )
 
 
