@@ -20,6 +20,9 @@ Crop centring (``crop=``):
   on the mean of the ground-truth corners, at test time too. The network is thus
   told where the object is: this **leaks the label position** and flatters accuracy.
 * ``"image_centre"`` -- the honest alternative: the crop is centred on the image.
+* ``"full"`` (evaluation only) -- no crop: the whole image as ``predict`` and the
+  instructor page see it, shrunk to the networks' scale (:func:`~agn_lite.images.shrink_for_network`),
+  any size, the labels moved with it.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import torch
 from .cornell import CornellSample, load_images
 from .errors import InputError
 from .grasp import GraspRectangle, describe_dropped, load_cornell_rectangles
+from .images import shrink_for_network
 from .maps import draw_maps, encode
 
 INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}  # input mode -> channels of the network input
@@ -48,7 +52,9 @@ def input_channels(input: str) -> int:
     return INPUT_CHANNELS[input]
 
 
-CROPS = ("gt_centre", "image_centre")
+CROPS = ("gt_centre", "image_centre")  # what training crops; evaluation may also score the whole image
+FULL = "full"
+EVAL_CROPS = (*CROPS, FULL)
 
 
 def preprocess(rgb: np.ndarray | None = None, depth: np.ndarray | None = None, input: str = "rgb") -> np.ndarray:
@@ -146,6 +152,20 @@ def warp_crop(image: np.ndarray, matrix: np.ndarray, output_size: int) -> np.nda
     return cv2.warpAffine(image, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
+def resize_transform(before, after) -> np.ndarray:
+    """The 2x3 map from an image's pixels to those of its resized copy (shapes ``before`` -> ``after``, H x W first)."""
+    sy, sx = after[0] / before[0], after[1] / before[1]
+    # pixel centres at integers: cv2.resize takes pixel x to (x + 0.5) * sx - 0.5
+    return np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5]])
+
+
+def network_scale(rgb: np.ndarray | None, depth: np.ndarray | None):
+    """``(rgb, depth, matrix)``: the images shrunk as ``predict`` shrinks them, and the 2x3 map into their pixels."""
+    small = [None if x is None else shrink_for_network(x) for x in (rgb, depth)]
+    before, after = (rgb, small[0]) if rgb is not None else (depth, small[1])
+    return small[0], small[1], resize_transform(before.shape, after.shape)
+
+
 def crop_transform(centre, output_size: int, rotation: float = 0.0, zoom: float = 1.0) -> np.ndarray:
     """The 2x3 affine map from image pixels to crop pixels.
 
@@ -169,6 +189,9 @@ class GraspDataset(torch.utils.data.Dataset):
       (training compares the network's maps before its last upsampling with them).
     * ``rectangles``: float32 tensor K x 4 x 2, the positive rectangles in crop pixels.
 
+    With ``crop="full"`` the "crop" is the whole image at the networks' scale, of its own
+    size (evaluation only; batch one image at a time).
+
     Label files are read once, here. Unusable rectangles are dropped (see
     :func:`~agn_lite.grasp.load_cornell_rectangles`; ``self.dropped`` maps each label
     file that lost some to the reasons) and samples left without a positive are skipped
@@ -176,7 +199,8 @@ class GraspDataset(torch.utils.data.Dataset):
     (see :func:`check_datasets`). With ``cache=True`` decoded images are kept in memory
     (about 2 MB per 640 x 480 RGB-D sample), and so are the items of a dataset without
     augmentation (1.4 MB each for RGB at 224 x 224): its crops never change, and a test
-    split is scored many times (seeds, gate ablations, Jaccard sweeps).
+    split is scored many times (seeds, gate ablations, Jaccard sweeps). Whole images
+    (``crop="full"``, 9 MB an item at 640 x 480) are remade from the cached image instead.
     Use :meth:`collate` as the DataLoader's ``collate_fn`` (rectangle counts vary).
     Introduced in notebook 02.
     """
@@ -194,8 +218,10 @@ class GraspDataset(torch.utils.data.Dataset):
         target_stride: int = 1,
     ):
         input_channels(input)
-        if crop not in CROPS:
-            raise InputError(f"crop must be one of {', '.join(CROPS)}; got {crop!r}")
+        if crop not in EVAL_CROPS:
+            raise InputError(f"crop must be one of {', '.join(EVAL_CROPS)}; got {crop!r}")
+        if crop == FULL and (augment or target_stride != 1):
+            raise InputError("crop='full' (the whole image) is for evaluation: no augmentation, target_stride 1")
         if not samples:
             raise InputError("the dataset has no samples")
         if output_size % target_stride:
@@ -244,7 +270,7 @@ class GraspDataset(torch.utils.data.Dataset):
             sample.rgb if self.input != "depth" else None, sample.depth if self.input != "rgb" else None
         )
         size = (rgb if rgb is not None else depth).shape[:2]
-        if min(size) < self.output_size:
+        if self.crop != FULL and min(size) < self.output_size:
             raise InputError(
                 f"'{sample.rgb}' is {size[1]}x{size[0]}: smaller than the "
                 f"{self.output_size}x{self.output_size} crop (expected Cornell's 640x480)"
@@ -275,25 +301,32 @@ class GraspDataset(torch.utils.data.Dataset):
         if index in self._items:
             return self._items[index]
         rgb, depth = self.images(index)
-        matrix = self.transform(index)
-        rgb = warp_crop(rgb, matrix, self.output_size) if rgb is not None else None
-        depth = warp_crop(depth, matrix, self.output_size) if depth is not None else None
+        if self.crop == FULL:  # predict's own step, so that the scores describe what it returns
+            rgb, depth, matrix = network_scale(rgb, depth)
+        else:
+            matrix = self.transform(index)
+            rgb = warp_crop(rgb, matrix, self.output_size) if rgb is not None else None
+            depth = warp_crop(depth, matrix, self.output_size) if depth is not None else None
         rects = [GraspRectangle(c).transformed(matrix) for c in self.rectangles[index]]
         corners = np.stack([r.corners for r in rects]).astype(np.float32)
+        x = preprocess(rgb, depth, self.input)
         item = (
-            torch.from_numpy(preprocess(rgb, depth, self.input)),
-            torch.from_numpy(self.targets(rects)),
+            torch.from_numpy(x),
+            torch.from_numpy(self.targets(rects, x.shape[1:])),
             torch.from_numpy(corners),
         )
-        if self.cache and self.augmentation is None:
+        if self.cache and self.augmentation is None and self.crop != FULL:
             self._items[index] = item
         return item
 
-    def targets(self, rectangles) -> np.ndarray:
-        """The 4 target maps of ``rectangles`` (in crop pixels), ``target_stride`` times coarser than the crop."""
+    def targets(self, rectangles, shape=None) -> np.ndarray:
+        """The 4 target maps of ``rectangles`` (in crop pixels), ``target_stride`` times coarser than the crop.
+
+        ``shape`` (H, W): the crop's, where it is not the ``output_size`` square (a whole image).
+        """
         k, size = self.target_stride, self.output_size // self.target_stride
         if k == 1:
-            return encode(*draw_maps(rectangles, (size, size)))
+            return encode(*draw_maps(rectangles, shape or (size, size)))
         # Crop pixel x lies at (x + 0.5) / k - 0.5 on the coarse grid; widths stay in crop pixels.
         to_grid = np.array([[1 / k, 0, 0.5 / k - 0.5], [0, 1 / k, 0.5 / k - 0.5]])
         quality, angle, width = draw_maps([r.transformed(to_grid) for r in rectangles], (size, size))

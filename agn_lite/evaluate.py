@@ -5,11 +5,19 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .data import GraspDataset
+from .data import FULL, GraspDataset
 from .grasp import GraspRectangle
-from .inference import grasps_from_output, predict_maps
+from .inference import fold_batchnorm, full_image_maps, grasps_from_output, predict_maps
 from .loss import grasp_loss
-from .metrics import ANGLE_TOLERANCE_DEG, JACCARDS, best_iou, jaccard_key, jaccard_thresholds, point_correct
+from .metrics import (
+    ANGLE_TOLERANCE_DEG,
+    JACCARDS,
+    angle_error,
+    best_iou,
+    jaccard_key,
+    jaccard_thresholds,
+    point_correct,
+)
 
 
 def evaluate_model(
@@ -25,18 +33,25 @@ def evaluate_model(
     Returns ``n_images``, ``accuracy`` (``{"0.25": ...}``, keys from
     :func:`~agn_lite.metrics.jaccard_key`), ``point_accuracy`` (centre within 20 px),
     ``mean_iou`` (of each image's :func:`~agn_lite.metrics.best_iou`), ``loss`` and
-    ``images``: per image its id, top grasp, best IoU and pass/fail per threshold.
+    ``images``: per image its id, top grasp (x, y, angle in radians, width), best IoU,
+    pass/fail per threshold and ``angle_error`` (degrees, :func:`~agn_lite.metrics.angle_error`;
+    None without a grasp). A ``crop="full"`` dataset is scored as
+    :class:`~agn_lite.inference.GraspDetector` (``predict``) runs: BatchNorm folded, each
+    whole image padded to the network's stride.
     """
     if dataset.augmentation is not None:
         raise ValueError("evaluation must not use an augmented dataset")
     keys = {jaccard_key(j): j for j in jaccard_thresholds(jaccards)}  # exact keys: 0.251 and 0.254 stay apart
+    full = dataset.crop == FULL
+    if full:  # whole images differ in size: one at a time
+        model, batch_size = fold_batchnorm(model), 1
     model.eval()
     loader = torch.utils.data.DataLoader(
         dataset, batch_size=batch_size, shuffle=False, num_workers=0, collate_fn=GraspDataset.collate
     )
     images, losses = [], []
     for inputs, targets, corners in loader:
-        outputs = predict_maps(model, inputs)
+        outputs = full_image_maps(model, inputs[0].numpy())[None] if full else predict_maps(model, inputs)
         losses.append(float(grasp_loss(torch.from_numpy(outputs), targets)) * len(inputs))
         for output, rect_corners in zip(outputs, corners):
             truth = [GraspRectangle(c) for c in rect_corners.numpy()]
@@ -51,6 +66,7 @@ def evaluate_model(
                     "best_iou": best,
                     "correct": {key: best > j for key, j in keys.items()},
                     "point_correct": point_correct(grasps, truth),
+                    "angle_error": round(angle_error(grasps[0], truth), 2) if grasps else None,
                 }
             )
     n = len(images)

@@ -55,6 +55,13 @@ def predict_maps(model: torch.nn.Module, inputs: torch.Tensor) -> np.ndarray:
     return model(inputs.to(device)).float().contiguous().cpu().numpy()  # (a channels-last output is strided)
 
 
+def full_image_maps(model: torch.nn.Module, x: np.ndarray) -> np.ndarray:
+    """The raw 4 x H x W output for one network input C x H x W of any size: edge-padded to the stride, cropped back."""
+    height, width = x.shape[-2:]
+    padded = torch.from_numpy(pad_to_stride(x, network_stride(model)))[None]
+    return predict_maps(model, padded)[0, :, :height, :width]
+
+
 def grasps_from_output(output: np.ndarray, n: int = 1, **peak_options) -> list[Grasp]:
     """Decode one network output (4 x H x W) and return its ``n`` best grasps (see ``detect_grasps``)."""
     q, angle, width = decode(*output)
@@ -78,10 +85,7 @@ class GraspDetector:
 
     def maps(self, rgb=None, depth=None) -> np.ndarray:
         """The raw 4 x H x W network output for one full image."""
-        x = preprocess(rgb, depth, self.input)
-        height, width = x.shape[-2:]
-        padded = torch.from_numpy(pad_to_stride(x, network_stride(self.model)))[None]
-        return predict_maps(self.model, padded)[0, :, :height, :width]
+        return full_image_maps(self.model, preprocess(rgb, depth, self.input))
 
     def __call__(self, rgb=None, depth=None, n: int = 1, **peak_options) -> list[Grasp]:
         return grasps_from_output(self.maps(rgb, depth), n=n, **peak_options)

@@ -65,6 +65,16 @@ def angle_difference(a: float, b: float) -> float:
     return float(abs(wrap_angle(a - b)))
 
 
+def angle_error(pred, ground_truths) -> float:
+    """Angle difference (degrees, modulo 180: 0 to 90) of a grasp to the ground truth whose centre is nearest its own.
+
+    Where a miss was in the right place, this says whether it was turned the wrong way.
+    """
+    pred = as_rectangle(pred)
+    nearest = min(ground_truths, key=lambda gt: float(np.hypot(*(gt.center - pred.center))))
+    return math.degrees(angle_difference(pred.angle, nearest.angle))
+
+
 def match_table(pred, ground_truths) -> tuple[np.ndarray, np.ndarray]:
     """IoU and angle difference (degrees) of one predicted grasp against every ground truth."""
     pred = as_rectangle(pred)

@@ -195,3 +195,9 @@ def test_evaluate_keys_thresholds_by_their_exact_value(capsys, tiny_dataset, tmp
     assert code == 0 and list(json.loads(text)["accuracy"]) == ["0.251", "0.254", "0.30", "0.004"]
     code, text, _ = run(capsys, *argv, "--jaccard", "0.004")
     assert code == 0 and "Jaccard > 0.004," in text and "0.00," not in text
+
+
+def test_evaluate_scores_the_whole_image(capsys, tiny_dataset, checkpoint):
+    argv = ["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_dataset), "--subset", "all"]
+    code, out, _ = run(capsys, *argv, "--crop", "full", "--json")
+    assert code == 0 and json.loads(out)["crop"] == "full" and json.loads(out)["n_images"] == 12

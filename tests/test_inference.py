@@ -2,14 +2,17 @@
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 import torch
 
-from agn_lite.cornell import find_cornell_samples
+from agn_lite.checkpoint import load_model, pretrained_path
+from agn_lite.cornell import find_cornell_samples, load_images
 from agn_lite.data import GraspDataset
 from agn_lite.evaluate import evaluate_model
-from agn_lite.grasp import Grasp
+from agn_lite.grasp import Grasp, GraspRectangle
+from agn_lite.images import shrink_for_network
 from agn_lite.inference import GraspDetector
 from agn_lite.maps import WIDTH_SCALE
 from agn_lite.metrics import is_correct
@@ -64,3 +67,37 @@ def test_evaluation_applies_the_angle_tolerance(tmp_path):
         assert is_correct(prediction, truth, 0.25, tolerance) is expected  # the independent check
         result = evaluate_model(model, dataset, jaccards=(0.25,), angle_tol_deg=tolerance)
         assert result["accuracy"]["0.25"] == float(expected) and result["angle_tol_deg"] == tolerance
+
+
+def test_a_whole_image_is_shrunk_as_predict_shrinks_it_with_the_labels_moved_along(tmp_path):
+    # 1280 x 960 is twice the networks' scale: the image is halved, and so is every label,
+    # which must still cover the white rectangle painted where it was.
+    write_sample(tmp_path, "0100", [Grasp(640, 480, 0.3, 120, 40)], size=(960, 1280))
+    inputs, targets, corners = GraspDataset(find_cornell_samples(tmp_path), crop="full")[0]
+    assert inputs.shape == (3, 480, 640) and targets.shape == (4, 480, 640)
+    label = GraspRectangle(corners[0].numpy())
+    assert np.allclose(label.center, (319.75, 239.75)) and label.to_grasp().width == pytest.approx(60, abs=0.01)
+    inside = np.zeros((480, 640), np.uint8)
+    cv2.fillPoly(inside, [np.round(label.corners).astype(np.int32)], 1)
+    assert inputs[0].numpy()[inside == 1].mean() > inputs[0].numpy()[inside == 0].mean() + 0.5
+
+
+def test_the_full_image_score_uses_the_grasp_that_predict_finds(tmp_path):
+    # 1100 x 750 is shrunk to 640 x 436, and 436 is no multiple of the AGN's stride: the
+    # evaluation must shrink, pad and fold as GraspDetector does to find its grasp.
+    write_sample(tmp_path, "0100", [Grasp(500, 400, 0.5, 80, 30)], size=(750, 1100), depth=False)
+    model, _ = load_model(pretrained_path("agn", "rgb"))
+    result = evaluate_model(model, GraspDataset(find_cornell_samples(tmp_path), crop="full"))
+    rgb, _ = load_images(tmp_path / "pcd0100r.png")
+    (grasp,) = GraspDetector(model)(shrink_for_network(rgb))
+    assert result["images"][0]["grasp"] == [round(v, 2) for v in (grasp.x, grasp.y, grasp.angle, grasp.width)]
+
+
+def test_the_full_image_score_of_a_real_photo_is_predicts_grasp(cornell_dir):
+    # The same on a real 640 x 480 photo and a trained network: one pipeline for both.
+    (sample,) = [s for s in find_cornell_samples(cornell_dir) if s.id == "0100"]
+    checkpoint = pretrained_path("agn_real", "rgb")
+    model, _ = load_model(checkpoint)
+    result = evaluate_model(model, GraspDataset([sample], crop="full"))
+    (grasp,) = GraspDetector.from_checkpoint(checkpoint)(load_images(sample.rgb)[0])
+    assert result["images"][0]["grasp"] == [round(v, 2) for v in (grasp.x, grasp.y, grasp.angle, grasp.width)]

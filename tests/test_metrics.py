@@ -4,7 +4,16 @@ import numpy as np
 import pytest
 
 from agn_lite.grasp import Grasp, GraspRectangle
-from agn_lite.metrics import angle_difference, best_iou, iou, is_correct, jaccard_key, match_table, point_correct
+from agn_lite.metrics import (
+    angle_difference,
+    angle_error,
+    best_iou,
+    iou,
+    is_correct,
+    jaccard_key,
+    match_table,
+    point_correct,
+)
 
 
 def box(x0, y0, x1, y1):
@@ -122,3 +131,11 @@ def test_iou_agrees_with_an_independent_polygon_clipping():
     assert clipped_iou(a, Grasp(70, 50, 0.0, 40, 20).to_rectangle()) == pytest.approx(1 / 3)
     assert clipped_iou(a, Grasp(50, 50, math.pi / 2, 40, 20).to_rectangle()) == pytest.approx(1 / 3)
     assert clipped_iou(a, Grasp(200, 50, 0.0, 40, 20).to_rectangle()) == 0.0
+
+
+def test_angle_error_is_to_the_nearest_label_modulo_180():
+    # A grasp at 89 deg against labels at -89 deg (2 deg away modulo 180) beside it and at
+    # 89 deg far off: the error is to the label nearest its centre.
+    near, far = Grasp(52, 50, math.radians(-89), 40, 20), Grasp(200, 50, math.radians(89), 40, 20)
+    error = angle_error(Grasp(50, 50, math.radians(89), 40, 20), [far.to_rectangle(), near.to_rectangle()])
+    assert error == pytest.approx(2.0)

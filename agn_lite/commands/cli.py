@@ -25,7 +25,7 @@ from .. import checks
 from ..analysis.over_seeds import summarise_by_kind
 from ..checkpoint import atomic_write, load_model, pretrained_path
 from ..cornell import find_cornell_samples, load_images
-from ..data import CROPS, GraspDataset
+from ..data import EVAL_CROPS, FULL, GraspDataset
 from ..environment import stored_data_dir
 from ..errors import InputError
 from ..evaluate import evaluate_model
@@ -146,6 +146,8 @@ def _evaluate(args):
         print(f"  point metric (centre within 20 px): {100 * summary['point_accuracy']:.1f}%")
     if args.crop == "gt_centre":
         print("(gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
+    if args.crop == FULL:
+        print("(full: the whole image as predict and the instructor page see it, the top-1 grasp of its map)")
     for group in groups or ():
         what = f"{group['kind']} ({group['input']})"
         if group["accuracy"] is None:  # one run is not a spread
@@ -437,7 +439,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--jaccard", type=float, nargs="+", default=list(JACCARDS))
     p.add_argument("--angle", type=float, default=ANGLE_TOLERANCE_DEG, help="angle tolerance in degrees")
-    p.add_argument("--crop", choices=CROPS, default=TrainConfig.crop)
+    p.add_argument(
+        "--crop",
+        choices=EVAL_CROPS,
+        default=TrainConfig.crop,
+        help=f"{FULL}: the whole image, shrunk as predict and the instructor page shrink it, top-1 grasp",
+    )
     p.add_argument("--device", type=_text, default="auto")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_evaluate)
