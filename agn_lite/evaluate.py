@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 
@@ -33,7 +35,7 @@ def evaluate_model(
     Returns ``n_images``, ``accuracy`` (``{"0.25": ...}``, keys from
     :func:`~agn_lite.metrics.jaccard_key`), ``point_accuracy`` (centre within 20 px),
     ``mean_iou`` (of each image's :func:`~agn_lite.metrics.best_iou`), ``loss`` and
-    ``images``: per image its id, top grasp (x, y, angle in radians, width), best IoU,
+    ``images``: per image its id, top grasp (x, y, angle in radians, width, length), best IoU,
     pass/fail per threshold and ``angle_error`` (degrees, :func:`~agn_lite.metrics.angle_error`;
     None without a grasp). A ``crop="full"`` dataset is scored as
     :class:`~agn_lite.inference.GraspDetector` (``predict``) runs: BatchNorm folded, each
@@ -62,7 +64,10 @@ def evaluate_model(
                     "id": dataset.samples[len(images)].id,
                     "grasp": None
                     if not grasps
-                    else [round(v, 2) for v in (grasps[0].x, grasps[0].y, grasps[0].angle, grasps[0].width)],
+                    else [
+                        round(v, 2)
+                        for v in (grasps[0].x, grasps[0].y, grasps[0].angle, grasps[0].width, grasps[0].length)
+                    ],
                     "best_iou": best,
                     "correct": {key: best > j for key, j in keys.items()},
                     "point_correct": point_correct(grasps, truth),
@@ -80,6 +85,31 @@ def evaluate_model(
         "crop": dataset.crop,
         "images": images,
     }
+
+
+def per_image_rows(result: dict, checkpoint: str = "") -> list[dict]:
+    """One flat row per image of an :func:`evaluate_model` result, for a CSV or JSON file (``evaluate --per-image``).
+
+    Columns: ``checkpoint``, ``id``, ``hit_<J>`` per threshold, ``best_iou``, ``angle_error_deg``
+    and the top grasp's ``grasp_x``, ``grasp_y`` (px), ``grasp_angle_deg``, ``grasp_width`` (px);
+    the grasp's columns are empty (None) where the network found none.
+    """
+    rows = []
+    for image in result["images"]:
+        x, y, angle, width = image["grasp"][:4] if image["grasp"] else (None,) * 4
+        rows.append(
+            {"checkpoint": checkpoint, "id": image["id"]}
+            | {f"hit_{key}": hit for key, hit in image["correct"].items()}
+            | {
+                "best_iou": round(image["best_iou"], 4),
+                "angle_error_deg": image["angle_error"],
+                "grasp_x": x,
+                "grasp_y": y,
+                "grasp_angle_deg": None if angle is None else round(math.degrees(angle), 2),
+                "grasp_width": width,
+            }
+        )
+    return rows
 
 
 def label_ceiling(dataset: GraspDataset, jaccard: float = JACCARDS[0]) -> float:

@@ -1,5 +1,6 @@
 """The command line: one clear line and exit status 2 for user mistakes, JSON where promised."""
 
+import csv
 import json
 import subprocess
 import sys
@@ -150,8 +151,14 @@ def test_k_fold_training_then_one_evaluate_over_the_folds(capsys, tiny_dataset, 
     assert code == 0 and [r["n_images"] for r in result["runs"]] == [4, 4, 4]  # every image tested once
     [group] = result["over_runs"]  # one model, one input: one group
     assert group["n"] == 3 and group["accuracy"]["0.25"]["n"] == 3 and not group["same_images"]
+    [cv] = result["cross_validations"]  # one seed of 3 folds: every image once, 2 blocks of 8 ids
+    assert (cv["folds"], cv["seeds"], cv["n_images"]) == (3, [0], 12)
+    assert len(cv["accuracy"]["0.25"]["per_fold"]) == 3 and cv["accuracy"]["0.25"]["over_objects"]["n_objects"] == 2
     code, text, _ = run(capsys, "evaluate", "--checkpoint", *checkpoints)
     assert code == 0 and "fcn (rgb) over the 3 checkpoints" in text and "each on its own images" in text
+    assert "3-fold cross-validation" in text and "read the interval over objects" in text
+    code, _, err = run(capsys, "evaluate", "--checkpoint", *checkpoints[:2])
+    assert code == 0 and "no estimate over folds and objects" in err  # a fold missing: no interval
 
 
 def _random_checkpoint(folder, model, input="rgb", seed=0, **config):
@@ -201,3 +208,50 @@ def test_evaluate_scores_the_whole_image(capsys, tiny_dataset, checkpoint):
     argv = ["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_dataset), "--subset", "all"]
     code, out, _ = run(capsys, *argv, "--crop", "full", "--json")
     assert code == 0 and json.loads(out)["crop"] == "full" and json.loads(out)["n_images"] == 12
+
+
+def test_evaluate_writes_one_row_per_image(capsys, tiny_dataset, checkpoint, tmp_path):
+    argv = ["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_dataset), "--subset", "all"]
+    code, _, err = run(capsys, *argv, "--per-image", str(tmp_path / "rows.csv"), "--jaccard", "0.25", "0.3")
+    assert code == 0, err
+    with open(tmp_path / "rows.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(row["id"] for row in rows) == [f"{100 + i:04d}" for i in range(12)]
+    assert list(rows[0]) == [
+        "checkpoint",
+        "id",
+        "hit_0.25",
+        "hit_0.30",
+        "best_iou",
+        "angle_error_deg",
+        "grasp_x",
+        "grasp_y",
+        "grasp_angle_deg",
+        "grasp_width",
+    ]
+    code, _, _ = run(capsys, *argv, "--per-image", str(tmp_path / "rows.json"))
+    assert code == 0 and len(json.loads((tmp_path / "rows.json").read_text())) == 12
+
+
+def test_evaluate_draws_a_gallery_of_the_worst_images(capsys, tiny_dataset, checkpoint, tmp_path):
+    argv = ["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_dataset), "--subset", "all"]
+    code, out, err = run(capsys, *argv, "--gallery", str(tmp_path / "worst.png"), "--gallery-n", "3")
+    assert code == 0 and "gallery of the worst images written" in out, err
+    assert cv2.imread(str(tmp_path / "worst.png")).shape[2] == 3
+
+
+def test_evaluate_refuses_bad_output_options(capsys, tiny_dataset, checkpoint, tmp_path):
+    (tmp_path / "taken.csv").write_text("x")
+    argv = ["evaluate", "--checkpoint", str(checkpoint), "--data", str(tiny_dataset), "--subset", "all"]
+    cases = [
+        (["--per-image", str(tmp_path / "rows.txt")], "--per-image"),
+        (["--per-image", str(tmp_path / "taken.csv")], "already exists"),
+        (["--gallery", str(tmp_path / "g.jpg")], "--gallery"),
+        (["--gallery", str(tmp_path / "g.png"), "--gallery-n", "0"], "--gallery-n"),
+        (["--gallery-n", "3"], "pass --gallery"),
+        (["--object-block", "0"], "--object-block"),
+    ]
+    for extra, message in cases:
+        code, _, err = run(capsys, *argv, *extra)
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, (extra, err)
+    assert (tmp_path / "taken.csv").read_text() == "x"

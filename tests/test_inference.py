@@ -90,7 +90,9 @@ def test_the_full_image_score_uses_the_grasp_that_predict_finds(tmp_path):
     result = evaluate_model(model, GraspDataset(find_cornell_samples(tmp_path), crop="full"))
     rgb, _ = load_images(tmp_path / "pcd0100r.png")
     (grasp,) = GraspDetector(model)(shrink_for_network(rgb))
-    assert result["images"][0]["grasp"] == [round(v, 2) for v in (grasp.x, grasp.y, grasp.angle, grasp.width)]
+    assert result["images"][0]["grasp"] == [
+        round(v, 2) for v in (grasp.x, grasp.y, grasp.angle, grasp.width, grasp.length)
+    ]
 
 
 def test_the_full_image_score_of_a_real_photo_is_predicts_grasp(cornell_dir):
@@ -100,4 +102,6 @@ def test_the_full_image_score_of_a_real_photo_is_predicts_grasp(cornell_dir):
     model, _ = load_model(checkpoint)
     result = evaluate_model(model, GraspDataset([sample], crop="full"))
     (grasp,) = GraspDetector.from_checkpoint(checkpoint)(load_images(sample.rgb)[0])
-    assert result["images"][0]["grasp"] == [round(v, 2) for v in (grasp.x, grasp.y, grasp.angle, grasp.width)]
+    assert result["images"][0]["grasp"] == [
+        round(v, 2) for v in (grasp.x, grasp.y, grasp.angle, grasp.width, grasp.length)
+    ]

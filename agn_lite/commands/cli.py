@@ -9,8 +9,10 @@ each, too.
 from __future__ import annotations
 
 import argparse
+import csv
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import sys
@@ -22,14 +24,15 @@ import cv2
 import matplotlib
 
 from .. import checks
+from ..analysis.over_objects import OBJECT_BLOCK, object_groups, over_folds
 from ..analysis.over_seeds import summarise_by_kind
 from ..checkpoint import atomic_write, load_model, pretrained_path
 from ..cornell import find_cornell_samples, load_images
 from ..data import EVAL_CROPS, FULL, GraspDataset
 from ..environment import stored_data_dir
 from ..errors import InputError
-from ..evaluate import evaluate_model
-from ..grasp import Grasp
+from ..evaluate import evaluate_model, per_image_rows
+from ..grasp import Grasp, GraspRectangle
 from ..images import shrink_for_network
 from ..inference import GraspDetector
 from ..lessons.figures import depth_to_rgb, draw_grasps
@@ -124,6 +127,8 @@ def _fold_resumes(runs, args) -> list[bool]:
 def _evaluate(args):
     args.jaccard = jaccard_thresholds(args.jaccard, "--jaccard")
     checks.between(args.angle, "--angle", 0, 90, inclusive=True)
+    checks.count(args.object_block, "--object-block")
+    _check_evaluate_outputs(args)
     device = resolve_device(args.device)
     for checkpoint in args.checkpoint:  # every file checked before any work
         checks.input_file(checkpoint, "checkpoint")
@@ -131,10 +136,19 @@ def _evaluate(args):
     loaded = [load_model(checkpoint, map_location=device) for checkpoint in args.checkpoint]
     # a copy of a checkpoint under another name would fake a zero spread just as well
     _refuse_repeats(args.checkpoint, [_weights_digest(model) for model, _ in loaded], "holds the same weights as")
-    summaries = [_evaluate_one(c, model, config, args) for c, (model, config) in zip(args.checkpoint, loaded)]
+    evaluated = [_evaluate_one(c, model, config, args) for c, (model, config) in zip(args.checkpoint, loaded)]
+    summaries = [summary for summary, _, _ in evaluated]
     groups = summarise_by_kind(summaries) if len(summaries) > 1 else None
+    folds = _cross_validations(evaluated, args.object_block)
+    if args.per_image:
+        _write_per_image(args.per_image, evaluated)
+    if args.gallery:
+        _write_gallery(args.gallery, evaluated, args.gallery_n or GALLERY_N)
     if args.json:
-        print(json.dumps(summaries[0] if groups is None else {"runs": summaries, "over_runs": groups}))
+        if groups is None:
+            print(json.dumps(summaries[0]))
+        else:
+            print(json.dumps({"runs": summaries, "over_runs": groups, "cross_validations": folds}))
         return
     for summary in summaries:
         print(
@@ -157,6 +171,66 @@ def _evaluate(args):
         print(f"{what} over the {group['n']} checkpoints (mean ± sd, min-max; {images}):")
         for j, s in group["accuracy"].items():
             print(f"  Jaccard > {j}: {s['mean']:5.1f} ± {s['sd']:.1f}% ({s['min']:.1f}-{s['max']:.1f})")
+    for cv in folds:
+        _print_cross_validation(cv)
+    for flag, path in (("per-image rows", args.per_image), ("gallery of the worst images", args.gallery)):
+        if path:
+            print(f"{flag} written to {path}")
+
+
+GALLERY_N = 8  # images in --gallery unless --gallery-n says otherwise
+
+
+def _check_evaluate_outputs(args) -> None:
+    """``--per-image`` and ``--gallery``: writable files of the right kind (so never the same file), and
+    ``--gallery-n`` only with a gallery."""
+    if args.gallery_n is not None:
+        if not args.gallery:
+            raise InputError("--gallery-n: it sets how many images --gallery shows; pass --gallery OUT.png too")
+        checks.count(args.gallery_n, "--gallery-n")
+    if args.per_image:
+        checks.output_file(args.per_image, "--per-image", overwrite=args.overwrite, suffixes=(".csv", ".json"))
+    if args.gallery:
+        checks.output_file(args.gallery, "--gallery", overwrite=args.overwrite, suffixes=(".png",))
+
+
+def _write_per_image(path, evaluated) -> None:
+    """One row per image and checkpoint (:func:`~agn_lite.evaluate.per_image_rows`), as CSV or JSON by the suffix."""
+    rows = [row for summary, result, _ in evaluated for row in per_image_rows(result, summary["checkpoint"])]
+    if Path(path).suffix.lower() == ".json":
+        text = json.dumps(rows, indent=1)
+    else:
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        text = buffer.getvalue()
+    atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def _write_gallery(path, evaluated, n: int) -> None:
+    """The ``n`` images of lowest best IoU over every checkpoint, drawn as the network saw them."""
+    matplotlib.use("Agg")  # a file, with or without a display
+    import matplotlib.pyplot as plt
+
+    from ..lessons.figures import draw_failure_gallery, to_display
+
+    rows = [(im, s, dataset, k) for s, result, dataset in evaluated for k, im in enumerate(result["images"])]
+    panels = []
+    for image, summary, dataset, k in sorted(rows, key=lambda row: row[0]["best_iou"])[:n]:
+        inputs, _, corners = dataset[k]
+        run = f"{Path(*Path(summary['checkpoint']).parts[-3:])}: " if len(evaluated) > 1 else ""
+        panels.append(
+            {
+                "image": to_display(inputs.numpy()),
+                "truths": [GraspRectangle(c) for c in corners.numpy()],
+                "grasp": None if image["grasp"] is None else Grasp(*image["grasp"]),
+                "title": f"{run}pcd{image['id']}\nbest IoU {image['best_iou']:.2f}",
+            }
+        )
+    figure = draw_failure_gallery(panels)
+    atomic_write(path, lambda f: figure.savefig(f, format="png", dpi=100))
+    plt.close(figure)
 
 
 def _refuse_repeats(checkpoints, keys, relation: str) -> None:
@@ -186,8 +260,9 @@ def _images_digest(samples) -> str:
     return hashlib.sha256(paths.encode()).hexdigest()[:12]
 
 
-def _evaluate_one(checkpoint, model, config, args) -> dict:
-    """Evaluate one loaded checkpoint as ``evaluate`` was asked to; return its summary dict."""
+def _evaluate_one(checkpoint, model, config, args) -> tuple:
+    """Evaluate one loaded checkpoint as ``evaluate`` was asked to; return its summary dict, the
+    :func:`~agn_lite.evaluate.evaluate_model` result and the dataset it was scored on."""
     trained_on = config.get("data")  # None in checkpoints that do not record it
     if trained_on is not None:
         trained_on = str(stored_data_dir(trained_on))  # the same folder from any working folder
@@ -220,7 +295,7 @@ def _evaluate_one(checkpoint, model, config, args) -> dict:
         )
     dataset = GraspDataset(samples, config.get("output_size", 224), config["input"], args.crop)
     result = evaluate_model(model, dataset, jaccards=args.jaccard, angle_tol_deg=args.angle)
-    return {
+    summary = {
         "model": config["model"],
         # the kind of run: an AGN trained with the attention loss is another method than the paper's AGN
         "kind": config["model"] + ("+att" if config.get("attention_loss") else ""),
@@ -237,7 +312,74 @@ def _evaluate_one(checkpoint, model, config, args) -> dict:
         "point_accuracy": result["point_accuracy"],
         "mean_iou": result["mean_iou"],
         "angle_tol_deg": args.angle,
+        "seed": config.get("seed"),
+        "folds": config.get("folds", 0),  # k of a k-fold run, 0 for others; its fold in "fold" (from 0)
+        "fold": config.get("fold", 0),
+        "split_seed": config.get("split_seed", config.get("seed")),  # (as held_out_samples reads it)
     }
+    return summary, result, dataset
+
+
+def _cross_validations(evaluated, block: int) -> list[dict]:
+    """The k-fold runs among the checkpoints, each scored on its own fold, summarised over folds, seeds and objects.
+
+    Runs of one model kind, input, data and split settings make one cross-validation
+    (:func:`~agn_lite.analysis.over_objects.over_folds`); one that lacks a fold is left out, with a warning.
+    """
+    groups: dict[tuple, list] = {}
+    for summary, result, dataset in evaluated:
+        if summary["folds"] and summary["subset"] == "test":
+            key = (summary["kind"], summary["input"], summary["data"], summary["folds"], summary["split"])
+            key += (summary["split_seed"],)  # the same folds for every seed
+            groups.setdefault(key, []).append((summary, result, dataset))
+    summaries = []
+    for (kind, input, data, k, split, _), runs in groups.items():
+        seeds = sorted({s["seed"] for s, _, _ in runs})
+        if len(runs) != k * len(seeds) or len({(s["seed"], s["fold"]) for s, _, _ in runs}) != len(runs):
+            warnings.warn(
+                f"{kind} ({input}): {len(runs)} checkpoints of {k}-fold runs with seeds {seeds}: no estimate over "
+                f"folds and objects without every fold's best.pt once for each seed (RUN/fold*/best.pt)",
+                stacklevel=2,
+            )
+            continue
+        samples = [sample for _, _, dataset in runs for sample in dataset.samples]
+        folds = over_folds(
+            [{"seed": s["seed"], "fold": s["fold"], "images": r["images"]} for s, r, _ in runs],
+            object_groups(samples, block),
+        )
+        objects = "recorded object ids" if samples[0].object_id is not None else f"blocks of {block} consecutive ids"
+        summaries.append({"kind": kind, "input": input, "data": data, "split": split, "objects": objects} | folds)
+    return summaries
+
+
+def _print_cross_validation(cv: dict) -> None:
+    """A cross-validation's accuracy three ways, and which to read for new objects."""
+    print(
+        f"{cv['kind']} ({cv['input']}), {cv['folds']}-fold cross-validation, seeds {', '.join(map(str, cv['seeds']))}, "
+        f"{cv['n_images']} images, each held out once per seed:"
+    )
+    for j, a in cv["accuracy"].items():
+        folds, seeds, objects = a["over_folds"], a["over_seeds"], a["over_objects"]
+        over_seeds = (
+            f"{seeds['mean']:.1f} ± {seeds['sd']:.1f}% ({seeds['min']:.1f}-{seeds['max']:.1f})"
+            if seeds["sd"] is not None
+            else f"{seeds['mean']:.1f}% (one seed: no spread)"
+        )
+        print(f"  Jaccard > {j}:")
+        print(
+            f"    over folds: {' / '.join(f'{x:.1f}' for x in a['per_fold'])}% "
+            f"(mean {folds['mean']:.1f}, {folds['min']:.1f}-{folds['max']:.1f})"
+        )
+        print(f"    over seeds: {over_seeds}")
+        print(
+            f"    over objects: {100 * objects['level']:g}% interval {objects['low']:.1f}-{objects['high']:.1f}% "
+            f"({objects['n_objects']} objects: {cv['objects']}; bootstrap, "
+            f"{objects['resamples']} draws, seed {objects['seed']})"
+        )
+    print(
+        "  for new objects read the interval over objects: it resamples whole objects, while the spread "
+        "over seeds is measured on these same images"
+    )
 
 
 def _predict(args):
@@ -447,6 +589,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--device", type=_text, default="auto")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--per-image", type=_text, help="write one row per image to this .csv or .json file")
+    p.add_argument("--gallery", type=_text, help="draw the worst images (lowest best IoU) into this .png")
+    p.add_argument("--gallery-n", type=int, help=f"how many images --gallery shows (default {GALLERY_N})")
+    p.add_argument(
+        "--object-block",
+        type=int,
+        default=OBJECT_BLOCK,
+        help="k-fold checkpoints: images of one object for the interval over objects, where no object ids are "
+        "recorded (real Cornell): this many consecutive ids",
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace existing --per-image and --gallery files")
     p.set_defaults(run=_evaluate)
 
     p = sub.add_parser("predict", help="best grasp(s) on any image")

@@ -33,6 +33,7 @@ figure                          notebook  what
 :func:`draw_gate_ablations`     04        the quality map with alpha attending, := its mean, := 1
 :func:`plot_jaccard_sweep`      05        accuracy against the Jaccard threshold (Table I)
 :func:`draw_metric_view`        05        the metric explorer's figure
+:func:`draw_failure_gallery`    05        the worst images, labels and top-1 grasp (``evaluate --gallery``)
 ==============================  ========  ================================================
 """
 
@@ -58,7 +59,7 @@ from .grasp_maps import (
     show_targets,
     to_display,
 )
-from .metric import draw_metric_view, plot_jaccard_sweep
+from .metric import draw_failure_gallery, draw_metric_view, plot_jaccard_sweep
 from .networks import draw_architecture, plot_budget, plot_comparison, plot_history, plot_seed_spread
 from .representation import draw_grasp, draw_grasp_pair, draw_grasps, draw_labels, plot_rectangles
 
@@ -95,6 +96,7 @@ __all__ = [
     "draw_gate_ablations",
     "overlay_attention",
     "plot_alpha_histograms",
+    "draw_failure_gallery",
     "draw_metric_view",
     "plot_jaccard_sweep",
 ]

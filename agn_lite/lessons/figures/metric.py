@@ -81,3 +81,28 @@ def draw_metric_view(name: str, images, truths, grasps, results, jaccard: float,
         _off(a)
     fig.tight_layout()
     return fig
+
+
+def draw_failure_gallery(panels, cols: int = 4):
+    """The worst images of an evaluation (``evaluate --gallery``): each with its labels and the top-1 grasp.
+
+    ``panels``: dicts with ``image`` (H x W x 3), ``truths`` (the labelled rectangles),
+    ``grasp`` (the predicted grasp, or None where the network found none) and ``title``.
+    Returns the figure.
+    """
+    checks.not_empty(panels, "draw_failure_gallery: panels", "panels (image, truths, grasp, title)")
+    cols = min(cols, len(panels))
+    rows = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.8 * rows + 0.4), squeeze=False, layout="constrained")
+    for ax, panel in zip(axes.flat, panels):
+        ax.imshow(panel["image"])
+        plot_rectangles(ax, panel["truths"], linewidth=0.8)
+        plot_rectangles(ax, [panel["grasp"]] if panel["grasp"] is not None else [], color=PRED_COLOUR, linewidth=1.2)
+        ax.set_title(panel["title"], fontsize=8)
+    _off(*axes.flat)
+    handles = [
+        plt.Line2D([], [], color=GT_COLOUR, linewidth=1.5, label="labels"),
+        plt.Line2D([], [], color=PRED_COLOUR, linewidth=1.5, label="top-1 grasp"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize=8)
+    return fig
