@@ -15,8 +15,8 @@ from ..errors import InputError
 from .over_seeds import spread
 
 #: Real Cornell records no object per image, but consecutive ids mostly show one object
-#: (885 images of 240 objects; in the 60 samples of ../shared one object holds 2 to 6
-#: consecutive ids): a block of 8 ids holds about two objects and seldom cuts one in two.
+#: (885 images of 240 objects, so about 4 ids an object): a block of 8 ids holds about two
+#: objects, so the blocks' edges, which fall anywhere in an object, cut few of them.
 OBJECT_BLOCK = 8
 LEVEL, RESAMPLES, SEED = 0.95, 10_000, 0  # the interval's level, bootstrap draws, and their seed (fixed)
 
@@ -29,9 +29,11 @@ def object_groups(samples, block: int = OBJECT_BLOCK) -> dict[str, str]:
     if all(s.object_id is not None for s in samples):
         return {s.id: f"object {s.object_id}" for s in samples}
     ids = sorted({s.id for s in samples})  # each image once, however many runs scored it
-    return {
-        id_: f"ids {ids[i - i % block]}-{ids[min(i - i % block + block, len(ids)) - 1]}" for i, id_ in enumerate(ids)
-    }
+    groups = {}
+    for start in range(0, len(ids), block):
+        members = ids[start : start + block]
+        groups |= {id_: f"ids {members[0]}-{members[-1]}" for id_ in members}
+    return groups
 
 
 def bootstrap_interval(hits, groups, level: float = LEVEL, resamples: int = RESAMPLES, seed: int = SEED) -> dict:
