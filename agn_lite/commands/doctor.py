@@ -36,7 +36,8 @@ If sliders do not appear ("Error displaying widget: model not found", or nothing
      then restart JupyterLab and reload the browser tab.
   3. VS Code: install the "Jupyter" extension, select this environment's Python as the
      kernel, and reload the window. If widgets still fail, use JupyterLab.
-  Every figure is also drawn statically above its widget, so the lesson reads without them."""
+  Without widgets each explorer shows its one figure as a plain image instead (as last
+  drawn): the lesson still reads, but nothing moves."""
 
 
 #: The modules the kit imports, with the package that provides each: doctor tries to import them,
