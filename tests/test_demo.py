@@ -3,12 +3,15 @@
 import asyncio
 import concurrent.futures
 import datetime
+import shutil
 import socket
 import struct
+import subprocess
 import sys
 from queue import Empty
 
 import cv2
+import jinja2
 import numpy as np
 import pytest
 import zmq
@@ -291,3 +294,21 @@ def test_the_page_says_what_it_is_loading():
     assert "three AGNs" in steps["photo"] and "50 held-out test images" in steps["explorer-data"]
     template = (demo.OFFLINE_TEMPLATE / "index.html.j2").read_text()
     assert "window.voila_process" in template and 'metadata.get("agn_loading"' in template
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="needs node to run the page's loading script")
+def test_the_loading_text_never_counts_past_the_last_step():
+    template = (demo.OFFLINE_TEMPLATE / "index.html.j2").read_text()
+    script = template.split("<script>")[1].split("</script>")[0]
+    page = read_notebook(demo.PAGE)
+    script = jinja2.Environment().from_string(script).render(nb=page)
+    total = len(page["cells"])
+    calls = "".join(f"voila_process({index}, {total}); console.log(text.textContent);" for index in (1, total))
+    fake_page = (
+        "const text = {textContent: ''}; const document = {getElementById: () => text}; const window = globalThis;"
+    )
+    shown = subprocess.run(
+        ["node", "-e", fake_page + script + calls], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
+    assert shown[0].endswith(f"(step 2 of {total})")
+    assert f"step {total + 1}" not in shown[1] and str(total) in shown[1]
