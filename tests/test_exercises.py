@@ -72,8 +72,9 @@ def test_a_crashing_answer_is_reported(capsys):
 def test_the_solutions_are_correct(capsys, name):
     runpy.run_path(str(SOLUTIONS / f"{name}.py"), run_name="__main__")
     out = capsys.readouterr().out
-    lines = [line for line in out.splitlines() if line.strip()]
-    assert lines and all(line.startswith("Correct!") for line in lines), out
+    # every check says Correct!; the other lines are numbers the discussions compute
+    verdicts = [line for line in out.splitlines() if line.startswith(("Correct!", "Not "))]
+    assert verdicts and all(line.startswith("Correct!") for line in verdicts), out
 
 
 def test_angle_from_corners_explains_mistakes(capsys):
