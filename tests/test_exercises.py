@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 import torch
 
+from agn_lite.analysis.over_seeds import per_seed
+from agn_lite.checkpoint import shipped_results
 from agn_lite.grasp import polygon_mask, wrap_angle
 from agn_lite.lessons import exercises
 from agn_lite.lessons.exercises import selfcheck
@@ -157,21 +159,24 @@ def test_an_answer_that_changes_its_inputs_cannot_spoil_the_cases(capsys):
 
 
 def test_gate_parameters(capsys):
-    assert verdict(capsys, exercises.check_gate_parameters, 465)[0]
-    assert count_parameters(AGN().gate2) == 465  # the checker's answer is the real network's
+    gate = AGN().gate2
+    parts = tuple(count_parameters(part) for part in (gate.W_x, gate.W_g, gate.psi))
+    assert parts == exercises.GATE2_PARTS  # the checker's answer is the real network's
+    assert verdict(capsys, exercises.check_gate_parameters, parts)[0]
+    assert verdict(capsys, exercises.check_gate_parameters, list(parts))[0]
     for wrong, words in (
-        (473, "bias"),
-        (337, "gate1"),
-        (456, "forgot the biases"),
-        (457, "W_g's biases"),
-        (464, "b_psi"),
-        (802, "both gates"),
-        (3, "3 is not it"),
-        (465.5, "whole number"),
-        ("many", "expected a whole number"),
+        ((200, 264, 9), "bias"),
+        ((192, 256, 9), "W_g's biases"),
+        ((192, 264, 8), "b_psi"),
+        ((768, 264, 9), "not to g's 32"),
+        ((264, 192, 9), "wrong order"),
+        ((192, 264, 10), "psi not right"),
+        ((192.5, 264, 9), "whole number"),
+        (count_parameters(gate), "not their total"),
+        ("many", "expected three whole numbers"),
     ):
         ok, out = verdict(capsys, exercises.check_gate_parameters, wrong)
-        assert not ok and words in out
+        assert not ok and words in out, (wrong, out)
 
 
 def test_attention_gate(capsys):
@@ -291,9 +296,18 @@ def test_single_run_gap_explains_with_the_shipped_seeds(capsys):
     ok, out = verdict(capsys, exercises.check_single_run_gap, False)
     assert ok and out.startswith("Correct!")
     # the shipped reproduce run's seeds (weights/reproduce_results.json), not numbers written into the checker
-    for number in ("4 points is 2 images out of 50", "92, 90, 90%", "sd 1.2 points", "86, 90, 90%", "moved 2 points"):
-        assert number in out, number
-    assert "these seeds overlap (AGN 90–92, FCN 86–90)" in out
+    results = shipped_results()
+    seeds = per_seed(results, models=("agn", "fcn"))
+    moved = {label: max(s.values()) - min(s.values()) for label, s in seeds.items()}
+    noisy = max(moved, key=moved.get)
+    other = next(label for label in moved if label != noisy)
+    n_images = results["split"]["n_test"]
+    assert f"is {4 / (100 / n_images):g} images out of {n_images}" in out
+    # it leads with the model whose seeds moved most: that is the convincing figure
+    assert f"the same {noisy} recipe moved {moved[noisy]:.0f} points" in out
+    assert out.index(", ".join(f"{v:.0f}" for v in seeds[noisy].values())) < out.index(
+        ", ".join(f"{v:.0f}" for v in seeds[other].values())
+    )
     ok, out = verdict(capsys, exercises.check_single_run_gap, True)
     assert not ok and "it is not evidence" in out and "2 images out of 50" in out
     ok, out = verdict(capsys, exercises.check_single_run_gap, "no")

@@ -15,7 +15,14 @@ runs them all the same way.
 from .attention_maps import ALPHA_INSIDE_OUTSIDE, check_alpha_inside_outside, check_gate_that_matters, real_alpha_means
 from .grasp_maps import ANGLE_DECODING, WIDTH_ENCODING, check_angle_decoding, check_width_encoding
 from .metric import IOU, IOU_EXERCISE, IS_CORRECT, check_iou, check_is_correct
-from .networks import GAP_POINTS, GATE_PARAMETERS, check_attention_gate, check_gate_parameters, check_single_run_gap
+from .networks import (
+    GAP_POINTS,
+    GATE2_PARTS,
+    GATE_PARAMETERS,
+    check_attention_gate,
+    check_gate_parameters,
+    check_single_run_gap,
+)
 from .representation import ANGLE_FROM_CORNERS, PIXEL_TO_CAMERA, check_angle_from_corners, check_pixel_to_camera
 
 __all__ = [
@@ -28,6 +35,7 @@ __all__ = [
     "check_angle_decoding",
     "check_width_encoding",
     "GAP_POINTS",
+    "GATE2_PARTS",
     "GATE_PARAMETERS",
     "check_attention_gate",
     "check_gate_parameters",

@@ -10,18 +10,22 @@ import numpy as np
 from ...analysis.over_seeds import per_seed, spread
 from .selfcheck import Case, Exercise, Mistake, Verdict, check
 
-_GATE2_COUNTS = {  # known wrong counts
-    473: "you gave W_x a bias; in the paper's gate W_x has none (W_g's bias covers both).",
-    456: "you forgot the biases of W_g (8) and psi (1).",
-    457: "you forgot W_g's biases (8).",
-    464: "you forgot psi's bias b_psi (1).",
-    337: "that is gate1 (f has 16 channels and g 24 there); the question is about gate2.",
-    802: "that is both gates together; the question is about gate2 alone.",
-}
+GATE2_PARTS = (192, 264, 9)  #: W_x, W_g, psi of AGN's gate2 (f: 24 channels, g: 32, 8 intermediate)
+_NAMES = ("W_x", "W_g", "psi")
+_PART_MISTAKES = (  # (part, a known wrong count, why)
+    (0, 200, "you gave W_x a bias; in the paper's gate W_x has none (W_g's bias covers both)."),
+    (1, 256, "you forgot W_g's biases (8)."),
+    (2, 8, "you forgot psi's bias b_psi (1)."),
+    (0, 24 * 32, "W_x maps f's 24 channels to the 8 intermediate ones, not to g's 32."),
+)
 
 
-def _equals(count: int) -> Callable:
-    return lambda v, e, a: v == count
+def _part_is(part: int, count: int) -> Callable:
+    return lambda v, e, a: v[part] == count
+
+
+def _wrong_parts(v, e) -> str:
+    return ", ".join(name for name, got, want in zip(_NAMES, v, e) if got != want)
 
 
 GATE_PARAMETERS = Exercise(
@@ -29,22 +33,25 @@ GATE_PARAMETERS = Exercise(
         "W_x is a 1x1 conv 24 -> 8 without bias, W_g a 1x1 conv 32 -> 8 with bias, psi a 1x1 conv 8 -> 1 "
         "with bias. A 1x1 conv cin -> cout has cin * cout weights (+ cout biases)."
     ),
-    success="24*8 (W_x) + 32*8 + 8 (W_g) + 8*1 + 1 (psi) = 465 parameters.",
-    cases=(Case((), 465),),
-    refused="expected a whole number, got {got!r}. {hint}",
-    right=lambda v, e, a: v == e,
+    success="W_x 24*8 = 192, W_g 32*8 + 8 = 264, psi 8*1 + 1 = 9: the 465 parameters section 1 printed for gate2.",
+    cases=(Case((), GATE2_PARTS),),
+    refused="expected three whole numbers, (W_x, W_g, psi), got {got!r}: the three counts, not their total. {hint}",
+    right=lambda v, e, a: np.array_equal(v, e),
     mistakes=(
-        Mistake(lambda v, e, a: not v.is_integer(), "a parameter count is a whole number. {hint}"),
-        *(Mistake(_equals(count), message) for count, message in _GATE2_COUNTS.items()),
+        Mistake(
+            lambda v, e, a: not all(float(x).is_integer() for x in v), "a parameter count is a whole number. {hint}"
+        ),
+        *(Mistake(_part_is(part, count), message) for part, count, message in _PART_MISTAKES),
+        Mistake(lambda v, e, a: sorted(v) == sorted(e), "the right counts in the wrong order: give (W_x, W_g, psi)."),
     ),
-    otherwise="{count} is not it. {hint}",
-    fields=lambda v, e, a: {"count": int(v) if v.is_integer() else v},
+    otherwise="{wrong} not right: your three add up to {sum:g}, section 1 printed {total} for gate2. {hint}",
+    fields=lambda v, e, a: {"wrong": _wrong_parts(v, e), "sum": float(np.sum(v)), "total": int(np.sum(e))},
     function=False,
 )
 
 
 def check_gate_parameters(answer) -> Verdict:
-    """Notebook 03: the number of learnable parameters of AGN's ``gate2`` (f: 24 channels, g: 32, 8 intermediate)."""
+    """Notebook 03: the learnable parameters of each part of AGN's ``gate2``, ``(W_x, W_g, psi)``."""
     return check(answer, GATE_PARAMETERS)
 
 
@@ -97,29 +104,40 @@ def check_attention_gate(answer) -> Verdict:
 
 
 def _seed_evidence() -> dict:
-    """The numbers behind notebook 03's "is a 4-point gap evidence?" exercise, from the shipped results.json."""
+    """The numbers behind notebook 03's "is a 4-point gap evidence?" exercise, from the shipped results.json.
+
+    The model whose seeds moved most leads the explanation: it is the one that shows the gap is noise.
+    """
     from ...checkpoint import shipped_results  # here, not at the top: checkpoint loads torch
 
     results = shipped_results()
     accuracies = per_seed(results, models=("agn", "fcn"))
-    agn, fcn = (spread(accuracies[m].values()) for m in ("AGN", "FCN"))
+    spreads = {label: spread(accuracies[label].values()) for label in ("AGN", "FCN")}
+    moved = {label: s["max"] - s["min"] for label, s in spreads.items()}
+    noisy = max(moved, key=moved.get)  # ties: the AGN, the model of the claim
+    other = next(label for label in moved if label != noisy)
+    agn, fcn = spreads["AGN"], spreads["FCN"]
     n_images = results["runs"]["agn_seed0"]["accuracy"]["gt_centre"]["n_images"]
     per_image = 100 / n_images
 
     def listed(label):
         return ", ".join(f"{v:.0f}" for v in accuracies[label].values())
 
+    versus = {1: "more than", 0: "as much as", -1: "less than"}
     return {
         "n_images": n_images,
         "per_image": f"{per_image:g}",
         "gap_images": f"{GAP_POINTS / per_image:g}",
-        "agn": listed("AGN"),
-        "fcn": listed("FCN"),
-        "agn_sd": f"{agn['sd']:.1f}",
-        "agn_range": f"{agn['max'] - agn['min']:.0f}",
+        "noisy": noisy,
+        "other": other,
+        "noisy_scores": listed(noisy),
+        "other_scores": listed(other),
+        "noisy_sd": f"{spreads[noisy]['sd']:.1f}",
+        "noisy_range": f"{moved[noisy]:.0f}",
+        "other_range": f"{moved[other]:.0f}",
         "spreads": f"AGN {agn['min']:.0f}–{agn['max']:.0f}, FCN {fcn['min']:.0f}–{fcn['max']:.0f}",
         "seeds": ", ".join(str(seed) for seed in accuracies["AGN"]),
-        "versus": "more than" if agn["max"] - agn["min"] > GAP_POINTS else "not more than",
+        "versus": versus[int(np.sign(round(moved[noisy] - GAP_POINTS, 6)))],
         "overlap": "overlap" if agn["min"] <= fcn["max"] and fcn["min"] <= agn["max"] else "do not overlap",
     }
 
@@ -128,10 +146,11 @@ GAP_POINTS = 4  #: the gap between two single runs that notebook 03's exercise a
 
 _SEED_REASONS = (
     "{gap} points is {gap_images} images out of {n_images} (one image is {per_image} points). With nothing "
-    "changed but the seed ({seeds}), the shipped reproduce run's AGN scored {agn}% (sd {agn_sd} points) and "
-    "its FCN {fcn}%: the same AGN recipe moved {agn_range} points with the seed alone, {versus} the {gap}-point "
-    "gap. The kit's rule (over_seeds.compare_runs) calls a gap beyond the spread only when every "
-    "run of one model beats every run of the other; at J > 0.25 these seeds {overlap} ({spreads})."
+    "changed but the seed ({seeds}), the shipped reproduce run's {noisy} scored {noisy_scores}% (sd {noisy_sd} "
+    "points): the same {noisy} recipe moved {noisy_range} points with the seed alone, {versus} the {gap}-point "
+    "gap (the {other}: {other_scores}%, {other_range} points). The kit's rule (over_seeds.compare_runs) calls a "
+    "gap beyond the spread only when every run of one model beats every run of the other; at J > 0.25 these "
+    "seeds {overlap} ({spreads})."
 )
 
 
