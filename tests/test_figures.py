@@ -16,6 +16,7 @@ from matplotlib.colors import to_rgba
 
 from agn_lite.grasp import Grasp
 from agn_lite.lessons import figures
+from agn_lite.lessons.figures.metric import thumbnails
 from agn_lite.maps import draw_maps, encode
 from agn_lite.models import AGN
 from agn_lite.paper import TABLE_I
@@ -437,12 +438,20 @@ def test_draw_metric_view_bars_and_verdicts():
     passed = [p.get_facecolor() == to_rgba(figures.PASS_COLOUR) for p in bars.patches]
     assert passed == [True] * 4 + [False] * 2
     assert "accuracy 66.7%" in bars.get_title() and bars.lines[-1].get_ydata()[0] == 0.3  # the threshold line
-    assert len(fig.axes) == 1 + 5 and fig.axes[5].get_title() == "image 4: FAIL\nreason 4"
+    titles = [ax.get_title() for ax in fig.axes[1:]]
+    assert len(titles) == 5 and titles[-2:] == ["image 4: FAIL\nreason 4", "image 5: FAIL\nreason 5"]
     assert list(bars.lines[0].get_xdata()) == [5]  # the zero bar is marked ...
     legend = [t.get_text() for t in bars.get_legend().get_texts()]
     assert legend[0].startswith("best IoU 0") and "Jaccard threshold 0.30" in legend  # ... and the mark explained
     assert "labels (images below)" in legend and "AGN's best grasp" in legend  # the thumbnails' colours
     assert legend_outside(bars)
+
+
+def test_metric_view_thumbnails_show_the_misses_first():
+    passed = [True] * 20 + [False, True, False]  # a good model: its misses come late
+    assert thumbnails(passed, 8) == [0, 1, 2, 3, 4, 5, 20, 22]  # both misses, then passing ones to compare
+    assert thumbnails([False] * 10 + [True] * 10, 8) == [0, 1, 2, 3, 4, 5, 10, 11]  # a quarter stays for passes
+    assert thumbnails([True] * 3, 8) == [0, 1, 2] and thumbnails([False] * 3, 2) == [0, 1]
 
 
 def test_draw_metric_view_explains_no_mark_that_is_not_there():

@@ -38,14 +38,28 @@ def plot_jaccard_sweep(results: dict, paper: dict | None = None, ax=None):
     return ax
 
 
+def thumbnails(passed, show: int) -> list[int]:
+    """The ``show`` images the metric view draws, in image order: the failing ones first, then passing ones.
+
+    A good model passes most images, so the first few would all pass and no miss would be
+    seen; a quarter of the places (or more, when few images fail) still go to passing ones,
+    for comparison.
+    """
+    fails = [k for k, p in enumerate(passed) if not p]
+    passes = [k for k, p in enumerate(passed) if p]
+    n_pass = min(len(passes), max(show // 4, show - len(fails)))
+    return sorted(fails[: show - n_pass] + passes[:n_pass])
+
+
 def draw_metric_view(name: str, images, truths, grasps, results, jaccard: float, show: int = 8):
-    """The metric explorer's figure (notebook 05): each image's best IoU as a bar, then ``show`` images.
+    """The metric explorer's figure (notebook 05): each image's best IoU as a bar, then ``show`` thumbnails.
 
     ``results`` holds per image ``(passed, best IoU, reason)`` (:func:`agn_lite.lessons.examples.explain`)
     for model ``name``'s ``grasps``; bars are green where the image passes, red where it
     fails, and a red x marks an image whose best IoU is 0 (no bar to see). The legend,
     in one row under the bars, says so and names the thumbnails' colours (labels,
-    prediction). Returns the figure; its first axes are the bars.
+    prediction). The thumbnails are the misses first (:func:`thumbnails`), each titled with
+    its number on the bars. Returns the figure; its first axes are the bars.
     """
     show = min(show, len(images))
     cols, rows = 4, math.ceil(show / 4)
@@ -70,8 +84,8 @@ def draw_metric_view(name: str, images, truths, grasps, results, jaccard: float,
         plt.Line2D([], [], color=PRED_COLOUR, linewidth=1.5, label=f"{name}'s best grasp"),
     ]
     ax.legend(handles=handles, fontsize=8, ncols=len(handles), loc="upper center", bbox_to_anchor=(0.5, -0.3))
-    for k in range(show):
-        a = fig.add_subplot(grid[1 + k // cols, k % cols])
+    for place, k in enumerate(thumbnails([r[0] for r in results], show)):
+        a = fig.add_subplot(grid[1 + place // cols, place % cols])
         a.imshow(images[k])
         plot_rectangles(a, truths[k], linewidth=0.8)
         plot_rectangles(a, grasps[k][:1], color=PRED_COLOUR, linewidth=1.2)
