@@ -249,6 +249,12 @@ def test_plot_history_counts_training_batches():
     assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["AGN", "GG-CNN"]
     mixed = figures.plot_history({"a": history(10), "b": history(10, batch_size=4)})
     assert mixed[0].get_xlabel() == "training batches"
+    assert all(ax.get_xscale() == "linear" for ax in axes)
+
+
+def test_plot_history_short_runs_beside_long_ones_get_a_log_axis():
+    axes = figures.plot_history({"shipped": history(50, epochs=100), "yours": history(25, epochs=8)})
+    assert all(ax.get_xscale() == "log" and "log scale" in ax.get_xlabel() for ax in axes)
 
 
 def test_plot_comparison_one_row_per_image_one_column_per_model():
@@ -517,10 +523,12 @@ def test_budget_plot_has_a_dot_per_run_and_a_mean_per_model():
     study = budget_study()
     fig = plot_budget(study)
     ax = fig.axes[0]
-    dots = [line for line in ax.lines if line.get_marker() == "o"]
+    dots = [line for line in ax.lines if line.get_linestyle() == "None"]
     assert sum(len(line.get_xdata()) for line in dots) == len(study["runs"])
+    # models told apart by marker as well as colour, so runs that score the same stay visible
+    assert len({(line.get_marker(), line.get_markersize()) for line in dots}) == len(dots) > 1
     means = {line.get_label(): list(line.get_ydata()) for line in ax.lines if line.get_linestyle() == "-"}
     for model in {r["model"] for r in study["runs"]}:
         at_each = [r["accuracy"] for r in study["runs"] if r["model"] == model and r["steps"] == 1500]
-        assert means[f"{model} (mean)"][0] == pytest.approx(sum(at_each) / len(at_each))
+        assert means[f"{model}: mean"][0] == pytest.approx(sum(at_each) / len(at_each))
     plt.close(fig)

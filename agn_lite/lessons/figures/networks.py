@@ -11,22 +11,28 @@ from ...maps import decode, detect_grasps
 from .common import PRED_COLOUR, _off
 from .representation import plot_rectangles
 
+#: plot_history's x axis turns logarithmic when the longest run is this many times the shortest.
+LOG_X_RATIO = 5
+
 
 def plot_history(histories: dict, axes=None):
     """Training loss, validation accuracy and validation mean IoU of several runs (the paper's Fig. 7).
 
     ``histories`` maps a run's name to its history dict (``train``'s return value or
     :func:`agn_lite.checkpoint.load_history`). The x axis counts training batches
-    (epochs x batches per epoch), so runs with epochs of different lengths line up.
+    (epochs x batches per epoch), so runs with epochs of different lengths line up; it is
+    logarithmic when one run is at least :data:`LOG_X_RATIO` times longer than another.
     Notebook 03 and ``reproduce``'s curves.png.
     """
     checks.not_empty(histories, "plot_history: histories", "{run name: history} entries")
     fig = None
     if axes is None:
         fig, axes = plt.subplots(1, 3, figsize=(10, 3.3))
+    lengths = []
     for name, history in histories.items():
         per_epoch = history["config"]["batches_per_epoch"]
         x = [e["epoch"] * per_epoch for e in history["epochs"]]
+        lengths.append(x[-1] if x else 0)
         style = {"marker": "o", "markersize": 3, "label": name}  # a one-epoch run is a single point
         axes[0].plot(x, [e["train_loss"] for e in history["epochs"]], **style)
         axes[1].plot(x, [100 * e["val_accuracy"] for e in history["epochs"]], **style)
@@ -36,8 +42,11 @@ def plot_history(histories: dict, axes=None):
     axes[2].set(ylabel="mean IoU", ylim=(0, 1), title="validation IoU")
     sizes = {h["config"].get("batch_size") for h in histories.values()}
     crops = f" (of {sizes.pop()} crops)" if len(sizes) == 1 and None not in sizes else ""
+    # on a linear axis a 200-batch run beside a 5,000-batch one would sit in its first 4%
+    log_x = min(lengths) > 0 and max(lengths) >= LOG_X_RATIO * min(lengths)
     for ax in axes:
-        ax.set_xlabel(f"training batches{crops}")
+        ax.set_xlabel(f"training batches{crops}" + (", log scale" if log_x else ""))
+        ax.set_xscale("log" if log_x else "linear")
         ax.grid(alpha=0.3)
         ax.title.set_fontsize(9)
         ax.legend(fontsize=7)
@@ -298,10 +307,20 @@ def plot_budget(study: dict, ax=None):
     """
     checks.not_empty(study.get("runs") if isinstance(study, dict) else study, "study['runs']", "training runs")
     ax = ax or plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)[1]
-    for (model, budgets), colour in zip(by_budget(study).items(), ("tab:blue", "tab:orange", "tab:green")):
+    # a marker of its own per model, hollow and of different sizes: where two models' runs score
+    # the same, both dots stay visible (colours alone would blend into one)
+    styles = (("tab:blue", "o", 9), ("tab:orange", "s", 5), ("tab:green", "^", 7))
+    for (model, budgets), (colour, marker, size) in zip(by_budget(study).items(), styles):
         rows = [r for r in study["runs"] if r["model"] == model]
-        ax.plot([r["steps"] for r in rows], [r["accuracy"] for r in rows], "o", color=colour, alpha=0.6)
-        ax.plot(list(budgets), [s["mean"] for s in budgets.values()], "-", color=colour, label=f"{model} (mean)")
+        dots = {"marker": marker, "markersize": size, "markerfacecolor": "none", "color": colour}
+        ax.plot(
+            [r["steps"] for r in rows],
+            [r["accuracy"] for r in rows],
+            linestyle="none",
+            label=f"{model}: one run",
+            **dots,
+        )
+        ax.plot(list(budgets), [s["mean"] for s in budgets.values()], "-", color=colour, label=f"{model}: mean")
     ax.set_xscale("log")
     ax.set_xlabel("training steps (batches of 8)")
     ax.set_ylabel("test accuracy at J > 0.25 (%)")
