@@ -282,7 +282,7 @@ def test_quality_above_1_is_explained_where_it_shows(models, scene, monkeypatch)
     monkeypatch.setattr(demo.GraspDetector, "__call__", lambda self, image, n=demo.N_GRASPS: high)
     view.show("table.png", encode(scene))
     grasp_captions = [column.children[1].children[0].value for column in view.results.children]
-    assert all("quality 1.30" in c and "nothing bounds" in c for c in grasp_captions)
+    assert all("1.30" in c and "nothing bounds" in c for c in grasp_captions)
     page = demo.PAGE.read_text()
     assert "Quality above 1?" in page and "has seen real" in page
 

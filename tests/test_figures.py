@@ -67,6 +67,20 @@ def agn():
 # --- notebook 01 --------------------------------------------------------------------------
 
 
+def test_draw_ranked_grasps_draws_the_best_boldest_and_numbers_them():
+    rgb = np.zeros((200, 300, 3), np.uint8)
+    best, second = Grasp(220, 120, 0.0, 40, 20, quality=0.9), Grasp(80, 120, 0.0, 40, 20, quality=0.5)
+    out = figures.draw_ranked_grasps(rgb, [best, second])
+    assert rgb.max() == 0 and out.shape == rgb.shape  # the input is left alone
+
+    def ink(x0, x1, y0, y1):  # pixels drawn in a window of the picture
+        return int(out[y0:y1, x0:x1].any(axis=2).sum())
+
+    assert ink(150, 300, 108, 200) > ink(0, 150, 108, 200)  # the same rectangle, drawn bolder for the best
+    assert ink(150, 300, 0, 106) > 0 and ink(0, 150, 0, 106) > 0  # a number above each
+    assert np.array_equal(figures.draw_ranked_grasps(rgb, []), rgb)
+
+
 def test_draw_grasps_paints_the_rectangle_into_a_copy():
     rgb = np.zeros((100, 120, 3), np.uint8)
     out = figures.draw_grasps(rgb, [Grasp(60, 50, 0.0, 40, 20)])

@@ -43,7 +43,7 @@ from ..errors import InputError
 from ..inference import GraspDetector, network_stride, pad_to_stride
 from ..lessons.examples import collect, held_out_dataset
 from ..lessons.explorers import attention_explorer, metric_explorer
-from ..lessons.figures import draw_grasps
+from ..lessons.figures import draw_ranked_grasps
 from ..synthetic import ensure_dataset
 from ..training.device import use_threads
 from .upload import ACCEPT, MAX_BYTES, MAX_PIXELS, MIN_SIDE, NETWORK_SIDE, decode_upload, shrink_for_network
@@ -151,7 +151,7 @@ def result_images(result: PhotoResult, stretch: bool = False) -> dict:
     """
     return {
         name: {
-            "grasps": draw_grasps(result.image, result.grasps[name]),
+            "grasps": draw_ranked_grasps(result.image, result.grasps[name]),
             "alpha2": alpha_overlay(result.image, alphas[2], stretch=stretch),
             "alpha1": alpha_overlay(result.image, alphas[1], stretch=stretch),
         }
@@ -248,8 +248,8 @@ class UploadView:
         columns = []
         for model_name, pictures in result_images(result, stretch).items():
             grasps, alphas = result.grasps[model_name], result.alphas[model_name]
-            qualities = ", ".join(f"{g.quality:.2f}" for g in grasps)
-            grasp_caption = f"best grasps, quality {qualities}" if grasps else "no grasp above the quality threshold"
+            qualities = ", ".join(f"#{rank} {g.quality:.2f}" for rank, g in enumerate(grasps, start=1))
+            grasp_caption = f"best grasps by quality: {qualities}" if grasps else "no grasp above the quality threshold"
             if any(g.quality > 1 for g in grasps):
                 grasp_caption += QUALITY_ABOVE_1
             columns.append(
@@ -269,7 +269,8 @@ class UploadView:
         self.message.value = (  # last: the line describes what is shown
             f"'{html.escape(result.name, quote=False)}': {width} x {height} px{shrunk}; decoded and answered by "
             f"{len(self.detectors)} AGNs in {result.seconds:.2f} s. In yellow: each AGN's best grasps "
-            f"(up to {N_GRASPS}; the thick bars are the gripper's jaws). Below them α of each gate, {scale}."
+            f"(up to {N_GRASPS}, numbered as in the caption above them, #1 the best and drawn boldest; the thick "
+            f"bars are the gripper's jaws). Below them α of each gate, {scale}."
         )
 
     def _refuse(self, text: str) -> None:

@@ -14,6 +14,7 @@ figure                          notebook  what
 :func:`draw_grasp_pair`         01        the whole image and a close-up of one grasp
 :func:`draw_labels`             01        an image's positive and negative labels, close up
 :func:`draw_grasps`             --        rectangles drawn into the pixels (``predict --out``)
+:func:`draw_ranked_grasps`      --        grasps drawn by rank, best boldest, numbered (``demo``)
 :func:`show_maps`               02        quality, angle and width maps (angle, width grey where q = 0)
 :func:`show_targets`            02        the four target channels of ``maps.encode``
 :func:`show_quality_maps`       02        a crop and its rectangles beside quality maps
@@ -61,7 +62,14 @@ from .grasp_maps import (
 )
 from .metric import draw_failure_gallery, draw_metric_view, plot_jaccard_sweep
 from .networks import draw_architecture, plot_budget, plot_comparison, plot_history, plot_seed_spread
-from .representation import draw_grasp, draw_grasp_pair, draw_grasps, draw_labels, plot_rectangles
+from .representation import (
+    draw_grasp,
+    draw_grasp_pair,
+    draw_grasps,
+    draw_labels,
+    draw_ranked_grasps,
+    plot_rectangles,
+)
 
 __all__ = [
     "FAIL_COLOUR",
@@ -72,6 +80,7 @@ __all__ = [
     "draw_grasp",
     "draw_grasp_pair",
     "draw_grasps",
+    "draw_ranked_grasps",
     "draw_labels",
     "plot_rectangles",
     "ANGLE_TICKS",

@@ -29,6 +29,25 @@ def draw_grasps(rgb: np.ndarray, items, color=PRED_RGB, thickness: int = 2) -> n
     return canvas
 
 
+def draw_ranked_grasps(rgb: np.ndarray, grasps, color=PRED_RGB) -> np.ndarray:
+    """A copy of ``rgb`` with ``grasps`` (best first) drawn by rank: the best boldest, each numbered 1, 2, ...
+
+    The weaker ones are drawn first, so the best stays on top where grasps cross; each
+    number sits above its rectangle's highest corner, outlined in black to read on any
+    background. The instructor page, whose caption lists the qualities in the same order.
+    """
+    checks.image(rgb, "draw_ranked_grasps: rgb")
+    canvas = np.ascontiguousarray(rgb).copy()
+    for rank in reversed(range(len(grasps))):
+        canvas = draw_grasps(canvas, [grasps[rank]], color, thickness=max(1, 3 - rank))
+        corners = as_rectangle(grasps[rank]).corners
+        x, y = corners[np.argmin(corners[:, 1])]
+        at = (int(round(x)) - 5, max(14, int(round(y)) - 6))
+        for ink, weight in (((0, 0, 0), 4), (color, 2)):
+            cv2.putText(canvas, str(rank + 1), at, cv2.FONT_HERSHEY_SIMPLEX, 0.6, ink, weight, cv2.LINE_AA)
+    return canvas
+
+
 def plot_rectangles(ax, items, color=GT_COLOUR, label: str | None = None, linewidth: float = 1.5):
     """Draw grasps/rectangles on a matplotlib axis; jaw plates drawn thicker (notebook 01).
 
