@@ -1,7 +1,7 @@
 """From a trained network to grasps: on a dataset crop or on any full image (notebooks 03-05).
 
 The same three steps everywhere -- :func:`~agn_lite.data.preprocess`, the network,
-then :func:`~agn_lite.maps.decode` + :func:`~agn_lite.maps.detect_grasps` -- so the
+then :func:`~agn_lite.maps.decode_grasps` (``decode`` + ``detect_grasps``) -- so the
 numbers of ``evaluate``, ``predict`` and ``bench`` describe one pipeline.
 """
 
@@ -16,7 +16,7 @@ from torch.nn.utils.fusion import fuse_conv_bn_eval
 from .checkpoint import load_model
 from .data import preprocess
 from .grasp import Grasp
-from .maps import decode, detect_grasps
+from .maps import decode_grasps
 
 
 def network_stride(model: torch.nn.Module) -> int:
@@ -56,9 +56,8 @@ def predict_maps(model: torch.nn.Module, inputs: torch.Tensor) -> np.ndarray:
 
 
 def grasps_from_output(output: np.ndarray, n: int = 1, **peak_options) -> list[Grasp]:
-    """Decode one network output (4 x H x W) and return its ``n`` best grasps (see ``detect_grasps``)."""
-    q, angle, width = decode(*output)
-    return detect_grasps(q, angle, width, n=n, **peak_options)
+    """The ``n`` best grasps of one network output (4 x H x W), as ``detect_grasps(*decode(*output))`` finds them."""
+    return decode_grasps(*output, n=n, **peak_options)
 
 
 class GraspDetector:

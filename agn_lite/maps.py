@@ -7,6 +7,8 @@ across the +-pi/2 wrap; the width as width / ``WIDTH_SCALE``, one constant both 
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
@@ -53,6 +55,45 @@ def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
     return cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, borderType=cv2.BORDER_REFLECT)
 
 
+@functools.cache
+def _kernel(sigma: float) -> np.ndarray:
+    """The 1-D kernel of :func:`_blur`: OpenCV's Gaussian, of the size it picks for float images (8 sigma + 1, odd)."""
+    return cv2.getGaussianKernel(round(8 * sigma + 1) | 1, sigma).ravel()
+
+
+def _reflect(index: np.ndarray, n: int) -> np.ndarray:
+    """Indices beyond 0..n-1 mirrored as ``cv2.BORDER_REFLECT`` does (``fedcba|abcdef``), repeatedly on short sides."""
+    index = np.mod(index, 2 * n)
+    return np.where(index < n, index, 2 * n - 1 - index)
+
+
+def _blur_at(image: np.ndarray, xs: np.ndarray, ys: np.ndarray, sigma: float) -> np.ndarray:
+    """``_blur(image, sigma)[ys, xs]`` without blurring the rest: each pixel's window weighted by the kernel.
+
+    The same values to float rounding (OpenCV sums in float32, this in float64).
+    """
+    if sigma <= 0:
+        return image[ys, xs]
+    kernel = _kernel(sigma)
+    offsets = np.arange(len(kernel)) - len(kernel) // 2
+    rows = _reflect(ys[:, None] + offsets, image.shape[0])  # peaks x kernel
+    cols = _reflect(xs[:, None] + offsets, image.shape[1])
+    windows = image[rows[:, :, None], cols[:, None, :]]  # peaks x kernel x kernel
+    return np.einsum("pij,i,j->p", windows, kernel, kernel).astype(np.float32)
+
+
+def _angle(cos2: np.ndarray, sin2: np.ndarray) -> np.ndarray:
+    """Grasp angles from (smoothed) cos 2theta and sin 2theta, wrapped into [-pi/2, pi/2)."""
+    angle = 0.5 * np.arctan2(sin2, cos2)
+    angle[angle >= np.float32(np.pi / 2)] = np.float32(-np.pi / 2)  # atan2 gives +pi at sin = +0, cos < 0
+    return angle
+
+
+def _width_px(width: np.ndarray) -> np.ndarray:
+    """Openings in pixels from (smoothed) width / 150, clipped to the targets' range."""
+    return np.clip(width * np.float32(WIDTH_SCALE), MIN_WIDTH, WIDTH_SCALE)
+
+
 def decode(q, cos2, sin2, width, sigma_quality: float = 2.0, sigma_angle: float = 2.0, sigma_width: float = 1.0):
     """The 4 predicted H x W channels as ``(quality, angle, width_px)`` maps.
 
@@ -63,10 +104,8 @@ def decode(q, cos2, sin2, width, sigma_quality: float = 2.0, sigma_angle: float 
     q = _blur(np.asarray(q, np.float32), sigma_quality)
     cos2 = _blur(np.asarray(cos2, np.float32), sigma_angle)
     sin2 = _blur(np.asarray(sin2, np.float32), sigma_angle)
-    width_px = _blur(np.asarray(width, np.float32), sigma_width) * np.float32(WIDTH_SCALE)
-    angle = 0.5 * np.arctan2(sin2, cos2)
-    angle[angle >= np.float32(np.pi / 2)] = np.float32(-np.pi / 2)  # atan2 gives +pi at sin = +0, cos < 0
-    return q, angle, np.clip(width_px, MIN_WIDTH, WIDTH_SCALE)
+    width = _blur(np.asarray(width, np.float32), sigma_width)
+    return q, _angle(cos2, sin2), _width_px(width)
 
 
 def _plateau_centre(labels: np.ndarray, stats: np.ndarray, k: int) -> tuple[int, int, float]:
@@ -85,6 +124,40 @@ def _plateau_centre(labels: np.ndarray, stats: np.ndarray, k: int) -> tuple[int,
     return x + cx[best] - 1, y + cy[best] - 1, float(depth.max())
 
 
+def find_peaks(q_map, n: int = 1, min_distance: int = 20, threshold: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels ``(xs, ys)`` of the ``n`` best grasp centres in ``q_map``, best first (see :func:`detect_grasps`)."""
+    n = checks.count(n, "n (the number of grasps)")
+    q_map = np.asarray(q_map, np.float32)
+    size = 2 * min_distance + 1
+    local_max = cv2.dilate(q_map, np.ones((size, size), np.uint8), borderType=cv2.BORDER_REPLICATE)
+    peaks = ((q_map >= local_max) & (q_map > threshold)).astype(np.uint8)
+    rows, cols = np.flatnonzero(peaks.any(axis=1)), np.flatnonzero(peaks.any(axis=0))
+    if len(rows) == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    # Labelling costs as much as the rest together: only the box around the peak pixels (often one pixel).
+    top, left = rows[0], cols[0]
+    box = peaks[top : rows[-1] + 1, left : cols[-1] + 1]
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(box, connectivity=8)
+    centres = np.array([_plateau_centre(labels, stats, k) for k in range(1, count)])
+    xs, ys, depth = centres[:, 0].astype(int) + left, centres[:, 1].astype(int) + top, centres[:, 2]
+    kept = []
+    for i in np.lexsort((-depth, -q_map[ys, xs])):  # best quality first; ties: the thicker plateau
+        x, y = xs[i], ys[i]
+        if any(np.hypot(x - kx, y - ky) < min_distance for kx, ky in kept):
+            continue
+        kept.append((x, y))
+        if len(kept) == n:
+            break
+    return np.array([x for x, _ in kept], int), np.array([y for _, y in kept], int)
+
+
+def _grasps(xs, ys, quality, angle, width, length_ratio: float) -> list[Grasp]:
+    return [
+        Grasp(float(x), float(y), float(a), float(w), length_ratio * float(w), float(q))
+        for x, y, q, a, w in zip(xs, ys, quality, angle, width)
+    ]
+
+
 def detect_grasps(
     q_map, angle_map, width_map, n: int = 1, min_distance: int = 20, threshold: float = 0.2, length_ratio: float = 0.5
 ) -> list[Grasp]:
@@ -95,22 +168,32 @@ def detect_grasps(
     equal plateaus first. Peaks within ``min_distance`` px of a better one are dropped.
     Angle and width come from the peak's pixel; ``length = length_ratio * width`` (GG-CNN: 1/2).
     """
-    n = checks.count(n, "n (the number of grasps)")
     q_map = np.asarray(q_map, np.float32)
-    size = 2 * min_distance + 1
-    local_max = cv2.dilate(q_map, np.ones((size, size), np.uint8), borderType=cv2.BORDER_REPLICATE)
-    peaks = ((q_map >= local_max) & (q_map > threshold)).astype(np.uint8)
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(peaks, connectivity=8)
-    centres = np.array([_plateau_centre(labels, stats, k) for k in range(1, count)]).reshape(-1, 3)
-    xs, ys, depth = centres[:, 0].astype(int), centres[:, 1].astype(int), centres[:, 2]
-    grasps, kept = [], []
-    for i in np.lexsort((-depth, -q_map[ys, xs])):  # best quality first; ties: the thicker plateau
-        x, y = xs[i], ys[i]
-        if any(np.hypot(x - kx, y - ky) < min_distance for kx, ky in kept):
-            continue
-        kept.append((x, y))
-        w = float(width_map[y, x])
-        grasps.append(Grasp(float(x), float(y), float(angle_map[y, x]), w, length_ratio * w, float(q_map[y, x])))
-        if len(grasps) == n:
-            break
-    return grasps
+    xs, ys = find_peaks(q_map, n, min_distance, threshold)
+    return _grasps(xs, ys, q_map[ys, xs], angle_map[ys, xs], width_map[ys, xs], length_ratio)
+
+
+def decode_grasps(
+    q,
+    cos2,
+    sin2,
+    width,
+    n: int = 1,
+    sigma_quality: float = 2.0,
+    sigma_angle: float = 2.0,
+    sigma_width: float = 1.0,
+    length_ratio: float = 0.5,
+    **peak_options,
+) -> list[Grasp]:
+    """``detect_grasps(*decode(q, cos2, sin2, width))`` for a fraction of the work: the same grasps.
+
+    Only the quality map is smoothed whole (the peak search needs every pixel); angle and
+    width are smoothed and decoded at the chosen peaks alone, each a weighted sum over
+    the window the full blur would use there, borders mirrored alike.
+    ``peak_options``: ``min_distance`` and ``threshold`` of :func:`find_peaks`.
+    """
+    q_map = _blur(np.asarray(q, np.float32), sigma_quality)
+    xs, ys = find_peaks(q_map, n, **peak_options)
+    cos2, sin2 = (_blur_at(np.asarray(c, np.float32), xs, ys, sigma_angle) for c in (cos2, sin2))
+    width_px = _width_px(_blur_at(np.asarray(width, np.float32), xs, ys, sigma_width))
+    return _grasps(xs, ys, q_map[ys, xs], _angle(cos2, sin2), width_px, length_ratio)

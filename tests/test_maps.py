@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from agn_lite.grasp import Grasp, load_cornell_rectangles
-from agn_lite.maps import MIN_WIDTH, WIDTH_SCALE, decode, detect_grasps, draw_maps, encode
+from agn_lite.maps import MIN_WIDTH, WIDTH_SCALE, decode, decode_grasps, detect_grasps, draw_maps, encode
 from agn_lite.metrics import angle_difference, is_correct
 
 
@@ -96,3 +96,27 @@ def test_decoded_angles_keep_the_convention():
     half = np.float32(np.pi / 2)  # the maps are float32: the convention's ends in float32
     assert angle.dtype == np.float32 and np.all((angle >= -half) & (angle < half))
     assert np.allclose(angle, -np.pi / 2)  # the same grasp, written the convention's way
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_decoding_at_the_peaks_gives_the_grasps_of_the_full_maps(seed):
+    # decode_grasps smooths angle and width only at the peaks; the grasps must be those of
+    # decode + detect_grasps, peaks at the borders and corners included (where the blur mirrors).
+    rng = np.random.default_rng(seed)
+    for trial in range(25):
+        h, w = rng.integers(20, 200, 2)
+        output = rng.normal(size=(4, h, w)).astype(np.float32)
+        binary = trial % 3 == 0  # flat tops, as the targets have, else noise with sharp spikes
+        output[0] = 0 if binary else 0.1 * output[0]
+        for y, x in [(0, 0), (h - 1, w - 1), (0, w // 2), (h // 2, 0), (rng.integers(h), rng.integers(w))]:
+            if binary:
+                output[0, max(y - 3, 0) : y + 4, max(x - 3, 0) : x + 4] = 1
+            else:
+                output[0, y, x] = rng.uniform(8, 16)  # still above the threshold once smoothed
+        full = detect_grasps(*decode(*output), n=6, min_distance=5)
+        at_peaks = decode_grasps(*output, n=6, min_distance=5)
+        if not binary:  # peaks on the borders among them (a plateau's centre is inside it)
+            assert min(g.x for g in full) == 0 and max(g.y for g in full) == h - 1
+        assert [(g.x, g.y, g.quality) for g in at_peaks] == [(g.x, g.y, g.quality) for g in full]
+        for a, b in zip(at_peaks, full):  # float32 vs float64 sums: a rounding apart
+            assert a.angle == pytest.approx(b.angle, abs=1e-5) and a.width == pytest.approx(b.width, abs=1e-4)
