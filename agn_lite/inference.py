@@ -7,16 +7,14 @@ numbers of ``evaluate``, ``predict`` and ``bench`` describe one pipeline.
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import torch
-from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from .checkpoint import load_model
 from .data import preprocess
 from .grasp import Grasp
 from .maps import decode_grasps
+from .runtime import deploy, fold_batchnorm, predict_maps  # noqa: F401  (predict_maps: also imported from here)
 
 
 def network_stride(model: torch.nn.Module) -> int:
@@ -30,31 +28,6 @@ def pad_to_stride(x: np.ndarray, stride: int) -> np.ndarray:
     return np.pad(x, ((0, 0), (0, -height % stride), (0, -width % stride)), mode="edge")
 
 
-def fold_batchnorm(model: torch.nn.Module) -> torch.nn.Module:
-    """An eval-mode copy of ``model`` ready to deploy: each conv -> BatchNorm pair merged into one conv.
-
-    In eval mode BatchNorm is a fixed per-channel scale and shift, which folds into the
-    preceding convolution's weights: the same outputs (to float rounding), one layer less
-    to run. The copy's weights are in the channels-last layout, which the CPU's
-    convolutions run faster on these thin layers (model card, "Speed settings").
-    """
-    model = copy.deepcopy(model).eval()
-    for module in model.modules():
-        if isinstance(module, torch.nn.Sequential):
-            for i in range(len(module) - 1):
-                conv, norm = module[i], module[i + 1]
-                if isinstance(conv, torch.nn.Conv2d) and isinstance(norm, torch.nn.BatchNorm2d):
-                    module[i], module[i + 1] = fuse_conv_bn_eval(conv, norm), torch.nn.Identity()
-    return model.to(memory_format=torch.channels_last)
-
-
-@torch.inference_mode()
-def predict_maps(model: torch.nn.Module, inputs: torch.Tensor) -> np.ndarray:
-    """Run the network on a batch N x C x H x W; return its raw output as numpy N x 4 x H x W."""
-    device = next(model.parameters()).device
-    return model(inputs.to(device)).float().contiguous().cpu().numpy()  # (a channels-last output is strided)
-
-
 def grasps_from_output(output: np.ndarray, n: int = 1, **peak_options) -> list[Grasp]:
     """The ``n`` best grasps of one network output (4 x H x W), as ``detect_grasps(*decode(*output))`` finds them."""
     return decode_grasps(*output, n=n, **peak_options)
@@ -65,22 +38,26 @@ class GraspDetector:
 
     The full frame goes through the (fully convolutional) network, edge-padded to a
     multiple of its stride and cropped back, so any image size works (``predict``).
+    ``runtime``: where the network runs (:func:`agn_lite.runtime.deploy`; ``auto`` is
+    onnxruntime when installed, else torch); ``.runtime`` says which it is.
+    ``.model`` is the deployed torch copy either way (the instructor page reads α from it).
     """
 
-    def __init__(self, model: torch.nn.Module, input: str = "rgb"):
+    def __init__(self, model: torch.nn.Module, input: str = "rgb", runtime: str = "auto"):
         self.model, self.input = fold_batchnorm(model), input
+        self.network = deploy(self.model, runtime)
+        self.runtime = self.network.runtime
 
     @classmethod
-    def from_checkpoint(cls, path, device="cpu") -> GraspDetector:
+    def from_checkpoint(cls, path, device="cpu", runtime: str = "auto") -> GraspDetector:
         model, config = load_model(path, map_location=device)
-        return cls(model, config["input"])
+        return cls(model, config["input"], runtime)
 
     def maps(self, rgb=None, depth=None) -> np.ndarray:
         """The raw 4 x H x W network output for one full image."""
         x = preprocess(rgb, depth, self.input)
         height, width = x.shape[-2:]
-        padded = torch.from_numpy(pad_to_stride(x, network_stride(self.model)))[None]
-        return predict_maps(self.model, padded)[0, :, :height, :width]
+        return self.network(pad_to_stride(x, network_stride(self.model))[None])[0, :, :height, :width]
 
     def __call__(self, rgb=None, depth=None, n: int = 1, **peak_options) -> list[Grasp]:
         return grasps_from_output(self.maps(rgb, depth), n=n, **peak_options)

@@ -53,7 +53,7 @@ def test_benchmark_flags_rows_that_do_not_add_up_and_a_busy_machine():
         },
     }
     text = format_benchmark(result)
-    assert "(!)" in text and "agn: rerun it" in text and "warning: the machine was busy" in text
+    assert "(!)" in text and "agn (torch): rerun it" in text and "warning: the machine was busy" in text
     assert " 10.0 " in text and "1.5x" in text and "5.0 GMAC/s" in text  # MACs, the ratio, the machine's rate
 
 

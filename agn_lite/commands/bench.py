@@ -16,12 +16,18 @@ run) is slow for its first few hundred milliseconds. A row whose end-to-end time
 well above the sum of its parts, or a run on a machine that was busy (load average
 above what the benchmark itself explains), gets a ``warning``: rerun it alone.
 
-Models run as ``predict`` runs them: BatchNorm folded into the convolutions.
+Models run as ``predict`` runs them: BatchNorm folded into the convolutions, on the
+runtime ``predict`` picks (``--runtime auto``: onnxruntime when installed) or on the
+ones asked for (``--runtime both`` times torch and onnxruntime in the same rounds;
+see :mod:`agn_lite.runtime`).
 
 The input is the image-centred crop of one synthetic scene (rendered in memory, no
 dataset needed), so the post-processing sees realistic maps. Each network uses its
 shipped weights when present, else a random initialisation (speed does not depend
 on the weights).
+
+``bench --sizes 224 320 480 640 --batch 1 8`` (:func:`scaling`) shows how the cost grows
+with the image and the batch: time per frame and per megapixel, ``--plot`` draws it.
 
 ``bench --train`` (:func:`training_speed`) times the training loop itself: steps per
 second at batch 8, 224 x 224, *data included* (crops, augmentation, target maps), run
@@ -36,14 +42,17 @@ import tempfile
 import time
 
 import cv2
+import numpy as np
 import torch
 
 from ..checkpoint import WEIGHTS_DIR, load_model
 from ..cornell import find_cornell_samples
 from ..data import GraspDataset, crop_transform, image_centre, preprocess, warp_crop
+from ..errors import InputError
 from ..fit import epoch_loader, training_step
-from ..inference import fold_batchnorm, grasps_from_output, predict_maps
+from ..inference import grasps_from_output
 from ..models import MODEL_NAMES, build_model, count_parameters
+from ..runtime import RUNTIMES, deploy, fold_batchnorm
 from ..synthetic import generate_dataset, render_scene
 from ..training.device import device_name, ensure_threads, resolve_device
 from ..training.train import TrainConfig
@@ -141,43 +150,41 @@ def _bench_crop():
     return warp_crop(rgb, crop_transform(image_centre(rgb.shape), 224), 224)
 
 
-def _time_model(model, rgb, device: str, runs: int, warmup: int, sync) -> dict:
-    """The four timings of one model on one crop (see the module docstring)."""
-    x = torch.from_numpy(preprocess(rgb))[None].to(device)
-    output = predict_maps(model, x)[0]
-    return _median_times(
-        {
-            "preprocess_ms": lambda: torch.from_numpy(preprocess(rgb))[None].to(device),
-            "forward_ms": lambda: predict_maps(model, x),
-            "post_ms": lambda: grasps_from_output(output),
-            "end_to_end_ms": lambda: grasps_from_output(
-                predict_maps(model, torch.from_numpy(preprocess(rgb))[None])[0]
-            ),
-        },
-        runs,
-        warmup,
-        sync,
-    )
+def _time_model(networks: dict, rgb, runs: int, warmup: int, sync) -> dict:
+    """The four timings of one model on one crop, ``{runtime: timings}`` for each of ``networks``.
+
+    The runtimes' stages are timed in the same interleaved rounds, so load from elsewhere
+    slows them alike (see the module docstring).
+    """
+    x = preprocess(rgb)[None]
+    stages = {}
+    for rt, network in networks.items():
+        output = network(x)[0]
+        stages |= {
+            (rt, "preprocess_ms"): lambda: preprocess(rgb)[None],
+            (rt, "forward_ms"): lambda network=network: network(x),
+            (rt, "post_ms"): lambda output=output: grasps_from_output(output),
+            (rt, "end_to_end_ms"): lambda network=network: grasps_from_output(network(preprocess(rgb)[None])[0]),
+        }
+    times = _median_times(stages, runs, warmup, sync)
+    return {rt: {stage: times[rt, stage] for r, stage in times if r == rt} for rt in networks}
 
 
-def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:
-    """Time every model; return ``{"device", "models": {name: {params, *_ms, warning}}, "warning", ...}``."""
-    device = resolve_device(device)
-    ensure_threads()  # the kit's CPU thread policy (training/device.py), in notebooks too
-    # On 224 x 224 maps OpenCV's thread pool costs more than it saves (measured here:
-    # end-to-end 8.2 ms with 2 OpenCV threads, 6.4 ms with 1); this process only.
-    cv2.setNumThreads(1)
-    sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
-    rgb = _bench_crop()
-    result = {
-        "device": device_name(device),
-        "torch": torch.__version__,
-        "runs": runs,
-        "input": "rgb 1x3x224x224",
-        "opencv_threads": 1,
-        "models": {},
-    }
-    for name in models:
+def bench_runtimes(runtime: str, device: str) -> tuple[str, ...]:
+    """The runtimes ``--runtime`` asks for: ``both``, one of them, or ``auto`` (the one ``predict`` would use)."""
+    if runtime == "both":
+        return RUNTIMES
+    if runtime == "auto":
+        return (deploy(build_model("agn").eval().to(device), "auto").runtime,)
+    if runtime not in RUNTIMES:
+        raise InputError(f"--runtime must be auto, both, {' or '.join(RUNTIMES)}; got {runtime!r}")
+    return (runtime,)
+
+
+def _deployed_models(names, device: str) -> dict:
+    """``{name: (folded model, row)}``: each model as deployed, its size and whether its weights are shipped."""
+    deployed = {}
+    for name in names:
         shipped = WEIGHTS_DIR / f"{name}_rgb.pt"
         model = load_model(shipped, map_location=device)[0] if shipped.is_file() else build_model(name).eval()
         row = {
@@ -185,39 +192,194 @@ def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MO
             "macs": count_macs(model),
             "weights": "shipped" if shipped.is_file() else "random init",
         }
-        row |= _time_model(fold_batchnorm(model).to(device), rgb, device, runs, warmup, sync)  # folded, as deployed
-        result["models"][name] = row | {"warning": row_warning(row)}
+        deployed[name] = fold_batchnorm(model).to(device), row  # folded, as deployed
+    return deployed
+
+
+def _setup(device: str):
+    """The device, its synchronisation and this process's threads, as every benchmark runs them."""
+    device = resolve_device(device)
+    ensure_threads()  # the kit's CPU thread policy (training/device.py), in notebooks too
+    # On 224 x 224 maps OpenCV's thread pool costs more than it saves (measured here:
+    # end-to-end 8.2 ms with 2 OpenCV threads, 6.4 ms with 1); this process only.
+    cv2.setNumThreads(1)
+    return device, torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
+
+
+def _load_warning() -> str | None:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # not on Windows
+    return machine_warning(load, os.cpu_count() or 1, torch.get_num_threads())
+
+
+def benchmark(
+    device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES, runtime: str = "auto"
+) -> dict:
+    """Time every model on each runtime of ``runtime`` (auto, torch, onnxruntime or both).
+
+    Returns ``{"device", "runtime", "runtimes": {runtime: {name: row}}, "models", "warning", ...}``,
+    a row holding params, MACs, the ``*_ms`` timings and a ``warning``; ``models`` is the
+    rows of ``runtime`` (with ``both``, of onnxruntime, the deployed one).
+    """
+    device, sync = _setup(device)
+    runtimes = bench_runtimes(runtime, device)
+    rgb = _bench_crop()
+    result = {
+        "device": device_name(device),
+        "torch": torch.__version__,
+        "runs": runs,
+        "input": "rgb 1x3x224x224",
+        "opencv_threads": 1,
+        "runtimes": {name: {} for name in runtimes},
+    }
+    for name, (model, row) in _deployed_models(models, device).items():
+        timings = _time_model({rt: deploy(model, rt) for rt in runtimes}, rgb, runs, warmup, sync)
+        for rt, times in timings.items():
+            timed = row | {"runtime": rt} | times
+            result["runtimes"][rt][name] = timed | {"warning": row_warning(timed)}
     # Machines differ by several times: each forward as a multiple of its arithmetic at this machine's
     # one-thread matrix-product rate says how far the code is from what the machine can do.
     result["matmul_macs_per_s"] = rate = matmul_rate()
-    for row in result["models"].values():
-        row["forward_vs_arithmetic"] = row["forward_ms"] / (1000 * row["macs"] / rate)
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # not on Windows
-    result["warning"] = machine_warning(load, os.cpu_count() or 1, torch.get_num_threads())
+    for rows in result["runtimes"].values():
+        for row in rows.values():
+            row["forward_vs_arithmetic"] = row["forward_ms"] / (1000 * row["macs"] / rate)
+    result["runtime"] = "onnxruntime" if "onnxruntime" in runtimes else runtimes[0]
+    result["models"] = result["runtimes"][result["runtime"]]
+    result["warning"] = _load_warning()
     return result
 
 
 def format_benchmark(result: dict) -> str:
     """The benchmark as a small table (medians in milliseconds, and frames per second end to end)."""
+    runtimes = result.get("runtimes") or {result.get("runtime", "torch"): result["models"]}
     lines = [
         f"device: {result['device']}  (torch {result['torch']}, median of {result['runs']} runs)",
-        f"{'model':8s} {'params':>8s} {'MMACs':>6s} {'preprocess':>11s} {'forward':>9s} {'post':>8s} "
-        f"{'end-to-end':>11s} {'fps':>7s} {'forward/arithmetic':>19s}",
+        f"{'model':8s} {'runtime':11s} {'params':>8s} {'MMACs':>6s} {'preprocess':>11s} {'forward':>9s} "
+        f"{'post':>8s} {'end-to-end':>11s} {'fps':>7s} {'forward/arithmetic':>19s}",
     ]
-    for name, r in result["models"].items():
+    names = list(next(iter(runtimes.values())))
+    rows = [(name, rt, rows[name]) for name in names for rt, rows in runtimes.items()]  # runtimes side by side
+    for name, rt, r in rows:
         lines.append(
-            f"{name:8s} {r['params']:8d} {r['macs'] / 1e6:6.1f} {r['preprocess_ms']:9.2f}ms {r['forward_ms']:7.2f}ms "
-            f"{r['post_ms']:6.2f}ms {r['end_to_end_ms']:9.2f}ms {1000 / r['end_to_end_ms']:7.1f} "
-            f"{r['forward_vs_arithmetic']:18.1f}x" + ("  (!)" if r["warning"] else "")
+            f"{name:8s} {rt:11s} {r['params']:8d} {r['macs'] / 1e6:6.1f} {r['preprocess_ms']:9.2f}ms "
+            f"{r['forward_ms']:7.2f}ms {r['post_ms']:6.2f}ms {r['end_to_end_ms']:9.2f}ms "
+            f"{1000 / r['end_to_end_ms']:7.1f} {r['forward_vs_arithmetic']:18.1f}x" + ("  (!)" if r["warning"] else "")
         )
     lines.append(
         f"arithmetic time: MACs at this machine's one-thread matrix-product rate "
         f"({result['matmul_macs_per_s'] / 1e9:.1f} GMAC/s)"
     )
-    lines += [f"(!) {name}: {r['warning']}" for name, r in result["models"].items() if r["warning"]]
+    for rt, rows_of in runtimes.items():
+        if "agn" in rows_of and "ggcnn" in rows_of:
+            ratio = rows_of["ggcnn"]["end_to_end_ms"] / rows_of["agn"]["end_to_end_ms"]
+            lines.append(f"{rt}: the AGN is {ratio:.1f}x faster than GG-CNN end to end")
+    lines += [f"(!) {name} ({rt}): {r['warning']}" for name, rt, r in rows if r["warning"]]
     if result["warning"]:
         lines.append(f"warning: {result['warning']}")
     return "\n".join(lines)
+
+
+SCALING_SIZES = (224, 320, 480, 640)  # px: the square inputs of ``bench --sizes``' default
+SCALING_MODELS = ("agn", "ggcnn")
+
+
+def _scene(side: int) -> np.ndarray:
+    """Synthetic scene 0 resized to a ``side`` x ``side`` RGB image: realistic maps at every size."""
+    return cv2.resize(render_scene(0).rgb, (side, side), interpolation=cv2.INTER_AREA)
+
+
+def scaling(
+    device: str = "auto",
+    sizes=SCALING_SIZES,
+    batches=(1,),
+    runtime: str = "both",
+    models=SCALING_MODELS,
+    runs: int = 20,
+    warmup: int = 3,
+) -> dict:
+    """How the cost grows with the image and the batch: every model, runtime, size and batch.
+
+    Each row times the forward pass on a batch of ``batch`` copies of a square scene and
+    the post-processing of one frame, interleaved; ``frame_ms`` = forward / batch + post
+    (preprocessing left out), ``megapixel_ms`` = ``frame_ms`` per million input pixels.
+    Returns ``{"device", "runs", "rows": [{model, runtime, size, batch, forward_ms, post_ms,
+    frame_ms, megapixel_ms}], "warning"}``.
+    """
+    device, sync = _setup(device)
+    runtimes = bench_runtimes(runtime, device)
+    rows = []
+    for name, (model, _) in _deployed_models(models, device).items():
+        networks = {rt: deploy(model, rt) for rt in runtimes}
+        for side in sizes:
+            x = preprocess(_scene(side))[None]
+            for batch in batches:
+                inputs = np.repeat(x, batch, axis=0)
+                stages = {}
+                for rt, network in networks.items():
+                    output = network(x)[0]
+                    stages |= {
+                        (rt, "forward_ms"): lambda network=network, inputs=inputs: network(inputs),
+                        (rt, "post_ms"): lambda output=output: grasps_from_output(output),
+                    }
+                times = _median_times(stages, runs, warmup, sync)  # the runtimes in the same rounds
+                for rt in networks:
+                    forward, post = times[rt, "forward_ms"], times[rt, "post_ms"]
+                    frame = forward / batch + post
+                    rows.append(
+                        {"model": name, "runtime": rt, "size": side, "batch": batch, "forward_ms": forward}
+                        | {"post_ms": post, "frame_ms": frame, "megapixel_ms": frame / (side * side / 1e6)}
+                    )
+    return {
+        "device": device_name(device),
+        "torch": torch.__version__,
+        "runs": runs,
+        "rows": rows,
+        "warning": _load_warning(),
+    }
+
+
+def format_scaling(result: dict) -> str:
+    """The scaling study as a table, one row per model, runtime, size and batch."""
+    lines = [
+        f"device: {result['device']}  (torch {result['torch']}, median of {result['runs']} runs)",
+        f"{'model':8s} {'runtime':11s} {'size':>9s} {'batch':>5s} {'forward':>10s} {'post':>8s} "
+        f"{'per frame':>10s} {'per megapixel':>14s}",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"{r['model']:8s} {r['runtime']:11s} {r['size']:4d}x{r['size']:<4d} {r['batch']:5d} "
+            f"{r['forward_ms']:8.2f}ms {r['post_ms']:6.2f}ms {r['frame_ms']:8.2f}ms {r['megapixel_ms']:12.2f}ms"
+        )
+    lines.append("per frame: forward / batch + post-processing of one frame (preprocessing left out)")
+    if result["warning"]:
+        lines.append(f"warning: {result['warning']}")
+    return "\n".join(lines)
+
+
+def plot_scaling(result: dict, path) -> None:
+    """The scaling study as a figure: time per frame against the image's megapixels, one line per row kind."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # a file, with or without a display
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(6.5, 4.2))
+    kinds = sorted({(r["model"], r["runtime"], r["batch"]) for r in result["rows"]})
+    for model, rt, batch in kinds:
+        rows = [r for r in result["rows"] if (r["model"], r["runtime"], r["batch"]) == (model, rt, batch)]
+        axis.plot(
+            [r["size"] ** 2 / 1e6 for r in rows],
+            [r["frame_ms"] for r in rows],
+            marker="o",
+            linestyle="-" if rt == "onnxruntime" else "--",
+            label=f"{model}, {rt}, batch {batch}",
+        )
+    axis.set(xlabel="image (megapixels, square)", ylabel="ms per frame (forward + post)", yscale="log")
+    axis.set_title(result["device"], fontsize=9)
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
 
 
 def training_speed(

@@ -34,6 +34,7 @@ from ..images import shrink_for_network
 from ..inference import GraspDetector
 from ..lessons.figures import depth_to_rgb, draw_grasps
 from ..metrics import ANGLE_TOLERANCE_DEG, JACCARDS, jaccard_thresholds
+from ..runtime import RUNTIME_CHOICES, RUNTIMES, TOLERANCE, export_checkpoint
 from ..splits import split_description
 from ..synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from ..synthetic.dataset import check_complete
@@ -49,7 +50,16 @@ from ..training.train import (
     run_data,
     train,
 )
-from .bench import benchmark, format_benchmark, format_training_speed, training_speed
+from .bench import (
+    SCALING_SIZES,
+    benchmark,
+    format_benchmark,
+    format_scaling,
+    format_training_speed,
+    plot_scaling,
+    scaling,
+    training_speed,
+)
 from .doctor import doctor
 from .reproduce import reproduce
 
@@ -245,7 +255,7 @@ def _predict(args):
             args.out, "--out", inputs=(args.image, args.depth), overwrite=args.overwrite, suffixes=IMAGE_SUFFIXES
         )
     checkpoint = args.checkpoint or pretrained_path("agn_real", "rgb")  # the AGN that has seen real photos
-    detector = GraspDetector.from_checkpoint(checkpoint)
+    detector = GraspDetector.from_checkpoint(checkpoint, runtime=args.runtime)
     if detector.input != "rgb" and not args.depth:
         raise InputError(f"'{checkpoint}' takes {detector.input} input: pass the depth image with --depth")
     if detector.input == "rgb" and args.depth:
@@ -291,6 +301,7 @@ def _predict(args):
                     "image": args.image,
                     "size": [full.shape[1], full.shape[0]],
                     "network_scale": round(1 / factor, 4),
+                    "runtime": detector.runtime,
                     "grasps": rows,
                 }
             )
@@ -303,6 +314,7 @@ def _predict(args):
             )
         if not rows:
             print("no grasp above the quality threshold")
+        print(f"(the network ran on {detector.runtime})")
         if args.out:
             print(f"overlay written to {args.out}")
 
@@ -314,16 +326,51 @@ def _scaled(grasp: Grasp, factor: float) -> Grasp:
     )
 
 
+def _export(args):
+    checks.input_file(args.checkpoint, "checkpoint")
+    checks.output_file(args.onnx, "--onnx", inputs=(args.checkpoint,), overwrite=args.overwrite, suffixes=(".onnx",))
+    written = export_checkpoint(args.checkpoint, args.onnx)
+    sides = f"sides multiples of {written['stride']}" if written["stride"] > 1 else "any sides"
+    print(
+        f"wrote {args.onnx}: {written['model']} for {written['input']} input, BatchNorm folded, any batch and image "
+        f"size ({sides}), the checkpoint's config in its metadata; onnxruntime's maps are within "
+        f"{written['max_difference']:.1g} of torch's (at most {TOLERANCE:g} allowed)"
+    )
+
+
 def _bench(args):
+    study = args.sizes is not None or args.batch is not None or args.plot is not None  # how cost grows
+    if args.train and study:
+        raise InputError("--train times training steps at batch 8, 224 x 224: leave out --sizes, --batch and --plot")
     if args.runs is None:
-        args.runs = 100 if args.train else 200
+        args.runs = 100 if args.train else 20 if study else 200
     checks.count(args.runs, "--runs")
+    for side in args.sizes or []:
+        checks.count(side, "--sizes", minimum=16)
+    for batch in args.batch or []:
+        checks.count(batch, "--batch")
+    if args.plot:
+        checks.output_file(args.plot, "--plot", overwrite=True, suffixes=(".png", ".pdf", ".svg"))
     resolve_device(args.device)
     if args.train:
         result = training_speed(device=args.device, steps=args.runs)
         print(json.dumps(result) if args.json else format_training_speed(result))
         return
-    result = benchmark(device=args.device, runs=args.runs)
+    if study:
+        result = scaling(
+            device=args.device,
+            sizes=args.sizes or SCALING_SIZES,
+            batches=args.batch or (1,),
+            runtime=args.runtime,
+            runs=args.runs,
+        )
+        print(json.dumps(result) if args.json else format_scaling(result))
+        if args.plot:
+            plot_scaling(result, args.plot)
+            if not args.json:
+                print(f"plot written to {args.plot}")
+        return
+    result = benchmark(device=args.device, runs=args.runs, runtime=args.runtime)
     print(json.dumps(result) if args.json else format_benchmark(result))
 
 
@@ -449,13 +496,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=1, help="how many grasps")
     p.add_argument("--out", type=_text, help="write the image with the grasps drawn (.png, .jpg, ...)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file (never an input)")
+    p.add_argument(
+        "--runtime", choices=RUNTIME_CHOICES, default="auto", help="default: onnxruntime when installed, else torch"
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_predict)
 
+    p = sub.add_parser("export", help="a checkpoint's network as an ONNX file (for onnxruntime, ROS, TensorRT)")
+    p.add_argument("checkpoint", type=_text)
+    p.add_argument("--onnx", type=_text, required=True, help="the .onnx file to write")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --onnx file")
+    p.set_defaults(run=_export)
+
     p = sub.add_parser("bench", help="time AGN, FCN and GG-CNN: forward, post-processing, end-to-end")
     p.add_argument("--device", type=_text, default="auto")
-    p.add_argument("--runs", type=int, help="timed repetitions (default 200; with --train, 100 training steps)")
+    p.add_argument(
+        "--runs", type=int, help="timed repetitions (default 200; --sizes 20; with --train, 100 training steps)"
+    )
     p.add_argument("--train", action="store_true", help="time training steps instead (data included)")
+    p.add_argument(
+        "--runtime",
+        choices=("auto", *RUNTIMES, "both"),
+        default="auto",
+        help="where the networks run (default: onnxruntime when installed, else torch); both: side by side",
+    )
+    p.add_argument(
+        "--sizes", type=int, nargs="+", help="how cost grows: AGN and GG-CNN on square images of these sides (px)"
+    )
+    p.add_argument("--batch", type=int, nargs="+", help="with --sizes: these batch sizes (default 1)")
+    p.add_argument("--plot", type=_text, help="with --sizes: draw time per frame against image size into this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=_bench)
 

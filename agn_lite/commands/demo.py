@@ -266,9 +266,10 @@ class UploadView:
         (width, height), (w, h) = result.uploaded_size, result.image.shape[1::-1]
         shrunk = f", shrunk to {w} x {h} px for the networks" if (w, h) != (width, height) else ""
         scale = "stretched to each picture's own range" if stretch else "on the absolute scale, 0 black to 1 yellow"
+        runtimes = " and ".join(sorted({detector.runtime for detector in self.detectors.values()}))
         self.message.value = (  # last: the line describes what is shown
             f"'{html.escape(result.name, quote=False)}': {width} x {height} px{shrunk}; decoded and answered by "
-            f"{len(self.detectors)} AGNs in {result.seconds:.2f} s. In yellow: each AGN's best grasps "
+            f"{len(self.detectors)} AGNs ({runtimes}) in {result.seconds:.2f} s. In yellow: each AGN's best grasps "
             f"(up to {N_GRASPS}; the thick bars are the gripper's jaws). Below them α of each gate, {scale}."
         )
 
