@@ -183,7 +183,8 @@ def _table_ii(results: dict) -> list[str]:
         "",
         "## Table II: accuracy and speed",
         "",
-        f"Speed measured here with `python -m agn_lite bench` on **{speed['device']}** (batch 1, 224 x 224, "
+        f"Speed measured here with `python -m agn_lite bench` on **{speed['device']}**, "
+        f"run by {speed.get('runtime', 'torch')} (batch 1, 224 x 224, "
         "median): end-to-end = preprocess + forward + post-processing. The paper's fps are on its GPU. "
         "Accuracy: mean over the seeds, gt_centre.",
         "",
