@@ -30,7 +30,6 @@ from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from .checkpoint import atomic_write, load_model
 from .errors import InputError
-from .training.device import ensure_threads
 
 RUNTIMES = ("torch", "onnxruntime")
 RUNTIME_CHOICES = ("auto", *RUNTIMES)
@@ -128,8 +127,10 @@ class TorchNetwork:
 class OnnxNetwork:
     """An ONNX model run by onnxruntime on the CPU: ``network(x)`` -> its maps (numpy in and out).
 
-    The session follows the kit's thread policy (``training/device.py``: half the cores,
-    at least one; waiting threads sleep rather than spin) and applies every graph optimisation.
+    The session uses as many threads as torch does in this process, which the kit's thread
+    policy sets when work starts (``training/device.py``: half the cores, at least one),
+    lets waiting threads sleep rather than spin, as that policy does, and applies every
+    graph optimisation.
     """
 
     runtime = "onnxruntime"
@@ -137,7 +138,7 @@ class OnnxNetwork:
     def __init__(self, onnx_model: bytes, threads: int | None = None):
         onnxruntime = _package("onnxruntime", "--runtime onnxruntime")
         options = onnxruntime.SessionOptions()
-        options.intra_op_num_threads = ensure_threads() if threads is None else threads
+        options.intra_op_num_threads = torch.get_num_threads() if threads is None else threads
         options.inter_op_num_threads = 1
         options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL

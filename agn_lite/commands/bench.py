@@ -48,7 +48,6 @@ import torch
 from ..checkpoint import WEIGHTS_DIR, load_model
 from ..cornell import find_cornell_samples
 from ..data import GraspDataset, crop_transform, image_centre, preprocess, warp_crop
-from ..errors import InputError
 from ..fit import epoch_loader, training_step
 from ..inference import grasps_from_output
 from ..models import MODEL_NAMES, build_model, count_parameters
@@ -170,15 +169,12 @@ def _time_model(networks: dict, rgb, runs: int, warmup: int, sync) -> dict:
     return {rt: {stage: times[rt, stage] for r, stage in times if r == rt} for rt in networks}
 
 
-def bench_runtimes(runtime: str, device: str) -> tuple[str, ...]:
-    """The runtimes ``--runtime`` asks for: ``both``, one of them, or ``auto`` (the one ``predict`` would use)."""
+def _networks(model, runtime: str) -> dict:
+    """``{runtime: network}``: ``model`` deployed on both runtimes (``both``), or on the one ``runtime`` gives."""
     if runtime == "both":
-        return RUNTIMES
-    if runtime == "auto":
-        return (deploy(build_model("agn").eval().to(device), "auto").runtime,)
-    if runtime not in RUNTIMES:
-        raise InputError(f"--runtime must be auto, both, {' or '.join(RUNTIMES)}; got {runtime!r}")
-    return (runtime,)
+        return {rt: deploy(model, rt) for rt in RUNTIMES}
+    network = deploy(model, runtime)  # auto: the runtime predict would use
+    return {network.runtime: network}
 
 
 def _deployed_models(names, device: str) -> dict:
@@ -207,6 +203,7 @@ def _setup(device: str):
 
 
 def _load_warning() -> str | None:
+    """:func:`machine_warning` for this machine's load now."""
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # not on Windows
     return machine_warning(load, os.cpu_count() or 1, torch.get_num_threads())
 
@@ -221,7 +218,6 @@ def benchmark(
     rows of ``runtime`` (with ``both``, of onnxruntime, the deployed one).
     """
     device, sync = _setup(device)
-    runtimes = bench_runtimes(runtime, device)
     rgb = _bench_crop()
     result = {
         "device": device_name(device),
@@ -229,20 +225,19 @@ def benchmark(
         "runs": runs,
         "input": "rgb 1x3x224x224",
         "opencv_threads": 1,
-        "runtimes": {name: {} for name in runtimes},
+        "runtimes": {},
     }
     for name, (model, row) in _deployed_models(models, device).items():
-        timings = _time_model({rt: deploy(model, rt) for rt in runtimes}, rgb, runs, warmup, sync)
-        for rt, times in timings.items():
+        for rt, times in _time_model(_networks(model, runtime), rgb, runs, warmup, sync).items():
             timed = row | {"runtime": rt} | times
-            result["runtimes"][rt][name] = timed | {"warning": row_warning(timed)}
+            result["runtimes"].setdefault(rt, {})[name] = timed | {"warning": row_warning(timed)}
     # Machines differ by several times: each forward as a multiple of its arithmetic at this machine's
     # one-thread matrix-product rate says how far the code is from what the machine can do.
     result["matmul_macs_per_s"] = rate = matmul_rate()
     for rows in result["runtimes"].values():
         for row in rows.values():
             row["forward_vs_arithmetic"] = row["forward_ms"] / (1000 * row["macs"] / rate)
-    result["runtime"] = "onnxruntime" if "onnxruntime" in runtimes else runtimes[0]
+    result["runtime"] = "onnxruntime" if "onnxruntime" in result["runtimes"] else "torch"
     result["models"] = result["runtimes"][result["runtime"]]
     result["warning"] = _load_warning()
     return result
@@ -256,8 +251,8 @@ def format_benchmark(result: dict) -> str:
         f"{'model':8s} {'runtime':11s} {'params':>8s} {'MMACs':>6s} {'preprocess':>11s} {'forward':>9s} "
         f"{'post':>8s} {'end-to-end':>11s} {'fps':>7s} {'forward/arithmetic':>19s}",
     ]
-    names = list(next(iter(runtimes.values())))
-    rows = [(name, rt, rows[name]) for name in names for rt, rows in runtimes.items()]  # runtimes side by side
+    names = dict.fromkeys(name for rows in runtimes.values() for name in rows)
+    rows = [(name, rt, rows[name]) for name in names for rt, rows in runtimes.items() if name in rows]  # side by side
     for name, rt, r in rows:
         lines.append(
             f"{name:8s} {rt:11s} {r['params']:8d} {r['macs'] / 1e6:6.1f} {r['preprocess_ms']:9.2f}ms "
@@ -305,10 +300,9 @@ def scaling(
     frame_ms, megapixel_ms}], "warning"}``.
     """
     device, sync = _setup(device)
-    runtimes = bench_runtimes(runtime, device)
     rows = []
     for name, (model, _) in _deployed_models(models, device).items():
-        networks = {rt: deploy(model, rt) for rt in runtimes}
+        networks = _networks(model, runtime)
         for side in sizes:
             x = preprocess(_scene(side))[None]
             for batch in batches:
@@ -356,13 +350,11 @@ def format_scaling(result: dict) -> str:
 
 
 def plot_scaling(result: dict, path) -> None:
-    """The scaling study as a figure: time per frame against the image's megapixels, one line per row kind."""
-    import matplotlib
+    """The scaling study as a figure file: time per frame against the image's megapixels, one line per kind."""
+    from matplotlib.figure import Figure  # no pyplot: a file, whatever backend (or none) is in use
 
-    matplotlib.use("Agg")  # a file, with or without a display
-    import matplotlib.pyplot as plt
-
-    figure, axis = plt.subplots(figsize=(6.5, 4.2))
+    figure = Figure(figsize=(6.5, 4.2))
+    axis = figure.subplots()
     kinds = sorted({(r["model"], r["runtime"], r["batch"]) for r in result["rows"]})
     for model, rt, batch in kinds:
         rows = [r for r in result["rows"] if (r["model"], r["runtime"], r["batch"]) == (model, rt, batch)]
@@ -379,7 +371,6 @@ def plot_scaling(result: dict, path) -> None:
     axis.legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
-    plt.close(figure)
 
 
 def training_speed(

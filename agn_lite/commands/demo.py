@@ -269,8 +269,9 @@ class UploadView:
         runtimes = " and ".join(sorted({detector.runtime for detector in self.detectors.values()}))
         self.message.value = (  # last: the line describes what is shown
             f"'{html.escape(result.name, quote=False)}': {width} x {height} px{shrunk}; decoded and answered by "
-            f"{len(self.detectors)} AGNs ({runtimes}) in {result.seconds:.2f} s. In yellow: each AGN's best grasps "
-            f"(up to {N_GRASPS}; the thick bars are the gripper's jaws). Below them α of each gate, {scale}."
+            f"{len(self.detectors)} AGNs in {result.seconds:.2f} s (run by {runtimes}). "
+            f"In yellow: each AGN's best grasps (up to {N_GRASPS}; the thick bars are the gripper's jaws). "
+            f"Below them α of each gate, {scale}."
         )
 
     def _refuse(self, text: str) -> None:
