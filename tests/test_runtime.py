@@ -1,11 +1,11 @@
 """Where the networks run: the ONNX export, onnxruntime against torch, and the fallback to torch."""
 
+import importlib.util
 import json
 import subprocess
 import sys
 
 import numpy as np
-import onnxruntime
 import pytest
 import torch
 
@@ -20,6 +20,9 @@ from agn_lite.inference import GraspDetector, pad_to_stride
 from agn_lite.maps import decode_grasps
 from agn_lite.models import build_model
 from agn_lite.synthetic import render_scene
+
+# environment.txt installs onnxruntime; without it only the fallback and refusal tests run
+needs_onnxruntime = pytest.mark.skipif(importlib.util.find_spec("onnxruntime") is None, reason="no onnxruntime")
 
 
 def run(capsys, *argv):
@@ -40,10 +43,13 @@ def detectors():
     return GraspDetector(model, runtime="torch"), GraspDetector(model, runtime="onnxruntime")
 
 
+@needs_onnxruntime
 def test_export_writes_a_file_onnxruntime_runs_like_torch(capsys, tmp_path, detectors):
     out = tmp_path / "agn.onnx"
     code, printed, _ = run(capsys, "export", pretrained_path("agn_real", "rgb"), "--onnx", out)
     assert code == 0 and str(out) in printed
+    import onnxruntime
+
     session = onnxruntime.InferenceSession(out.read_bytes(), providers=["CPUExecutionProvider"])
     metadata = session.get_modelmeta().custom_metadata_map
     config = load_model(pretrained_path("agn_real", "rgb"))[1]
@@ -58,6 +64,7 @@ def test_export_writes_a_file_onnxruntime_runs_like_torch(capsys, tmp_path, dete
         assert_same_grasps(decode_grasps(*maps, n=3), torch_detector(rgb, n=3))
 
 
+@needs_onnxruntime
 def test_onnxruntime_gives_torchs_maps_and_grasps_on_real_photos(cornell_dir, detectors):
     torch_detector, onnx_detector = detectors
     assert (torch_detector.runtime, onnx_detector.runtime) == ("torch", "onnxruntime")
@@ -67,6 +74,7 @@ def test_onnxruntime_gives_torchs_maps_and_grasps_on_real_photos(cornell_dir, de
         assert_same_grasps(onnx_detector(rgb, n=3), torch_detector(rgb, n=3))
 
 
+@needs_onnxruntime
 def test_ggcnn_exports_for_any_size():
     model = runtime.fold_batchnorm(build_model("ggcnn").eval())
     network = runtime.OnnxNetwork(runtime.export_onnx(model))  # traced at 224, which GG-CNN pads to 228
@@ -117,6 +125,7 @@ def test_export_refuses_what_it_cannot_write_with_one_line(capsys, tmp_path):
     assert not (tmp_path / "a.onnx").exists()
 
 
+@needs_onnxruntime
 def test_bench_times_both_runtimes_side_by_side(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(bench, "MIN_WARMUP_S", 0.0)
     result = bench.benchmark(device="cpu", runs=2, warmup=1, models=("agn", "ggcnn"), runtime="both")
