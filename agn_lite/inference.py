@@ -1,22 +1,20 @@
 """From a trained network to grasps: on a dataset crop or on any full image (notebooks 03-05).
 
 The same three steps everywhere -- :func:`~agn_lite.data.preprocess`, the network,
-then :func:`~agn_lite.maps.decode` + :func:`~agn_lite.maps.detect_grasps` -- so the
+then :func:`~agn_lite.maps.decode_grasps` (``decode`` + ``detect_grasps``) -- so the
 numbers of ``evaluate``, ``predict`` and ``bench`` describe one pipeline.
 """
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import torch
-from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from .checkpoint import load_model
 from .data import preprocess
 from .grasp import Grasp
-from .maps import decode, detect_grasps
+from .maps import decode_grasps
+from .runtime import deploy, fold_batchnorm, predict_maps  # noqa: F401  (predict_maps: also imported from here)
 
 
 def network_stride(model: torch.nn.Module) -> int:
@@ -30,42 +28,19 @@ def pad_to_stride(x: np.ndarray, stride: int) -> np.ndarray:
     return np.pad(x, ((0, 0), (0, -height % stride), (0, -width % stride)), mode="edge")
 
 
-def fold_batchnorm(model: torch.nn.Module) -> torch.nn.Module:
-    """An eval-mode copy of ``model`` ready to deploy: each conv -> BatchNorm pair merged into one conv.
+def full_image_maps(network, x: np.ndarray, stride: int) -> np.ndarray:
+    """A deployed ``network``'s raw 4 x H x W output for one input C x H x W of any size.
 
-    In eval mode BatchNorm is a fixed per-channel scale and shift, which folds into the
-    preceding convolution's weights: the same outputs (to float rounding), one layer less
-    to run. The copy's weights are in the channels-last layout, which the CPU's
-    convolutions run faster on these thin layers (model card, "Speed settings").
+    The input is edge-padded to sides divisible by ``stride`` and the maps cropped back
+    (``network``: see :func:`agn_lite.runtime.deploy`).
     """
-    model = copy.deepcopy(model).eval()
-    for module in model.modules():
-        if isinstance(module, torch.nn.Sequential):
-            for i in range(len(module) - 1):
-                conv, norm = module[i], module[i + 1]
-                if isinstance(conv, torch.nn.Conv2d) and isinstance(norm, torch.nn.BatchNorm2d):
-                    module[i], module[i + 1] = fuse_conv_bn_eval(conv, norm), torch.nn.Identity()
-    return model.to(memory_format=torch.channels_last)
-
-
-@torch.inference_mode()
-def predict_maps(model: torch.nn.Module, inputs: torch.Tensor) -> np.ndarray:
-    """Run the network on a batch N x C x H x W; return its raw output as numpy N x 4 x H x W."""
-    device = next(model.parameters()).device
-    return model(inputs.to(device)).float().contiguous().cpu().numpy()  # (a channels-last output is strided)
-
-
-def full_image_maps(model: torch.nn.Module, x: np.ndarray) -> np.ndarray:
-    """The raw 4 x H x W output for one network input C x H x W of any size: edge-padded to the stride, cropped back."""
     height, width = x.shape[-2:]
-    padded = torch.from_numpy(pad_to_stride(x, network_stride(model)))[None]
-    return predict_maps(model, padded)[0, :, :height, :width]
+    return network(pad_to_stride(x, stride)[None])[0, :, :height, :width]
 
 
 def grasps_from_output(output: np.ndarray, n: int = 1, **peak_options) -> list[Grasp]:
-    """Decode one network output (4 x H x W) and return its ``n`` best grasps (see ``detect_grasps``)."""
-    q, angle, width = decode(*output)
-    return detect_grasps(q, angle, width, n=n, **peak_options)
+    """The ``n`` best grasps of one network output (4 x H x W), as ``detect_grasps(*decode(*output))`` finds them."""
+    return decode_grasps(*output, n=n, **peak_options)
 
 
 class GraspDetector:
@@ -73,19 +48,24 @@ class GraspDetector:
 
     The full frame goes through the (fully convolutional) network, edge-padded to a
     multiple of its stride and cropped back, so any image size works (``predict``).
+    ``runtime``: where the network runs (:func:`agn_lite.runtime.deploy`; ``auto`` is
+    onnxruntime when installed, else torch); ``.runtime`` says which it is.
+    ``.model`` is the deployed torch copy either way (the instructor page reads α from it).
     """
 
-    def __init__(self, model: torch.nn.Module, input: str = "rgb"):
+    def __init__(self, model: torch.nn.Module, input: str = "rgb", runtime: str = "auto"):
         self.model, self.input = fold_batchnorm(model), input
+        self.network = deploy(self.model, runtime)
+        self.runtime = self.network.runtime
 
     @classmethod
-    def from_checkpoint(cls, path, device="cpu") -> GraspDetector:
+    def from_checkpoint(cls, path, device="cpu", runtime: str = "auto") -> GraspDetector:
         model, config = load_model(path, map_location=device)
-        return cls(model, config["input"])
+        return cls(model, config["input"], runtime)
 
     def maps(self, rgb=None, depth=None) -> np.ndarray:
         """The raw 4 x H x W network output for one full image."""
-        return full_image_maps(self.model, preprocess(rgb, depth, self.input))
+        return full_image_maps(self.network, preprocess(rgb, depth, self.input), network_stride(self.model))
 
     def __call__(self, rgb=None, depth=None, n: int = 1, **peak_options) -> list[Grasp]:
         return grasps_from_output(self.maps(rgb, depth), n=n, **peak_options)
