@@ -35,7 +35,7 @@ import torch
 
 from .cornell import CornellSample, load_images
 from .errors import InputError
-from .grasp import GraspRectangle, describe_dropped, load_cornell_rectangles
+from .grasp import describe_dropped, load_cornell_rectangles, transform_points
 from .maps import draw_maps, encode
 
 INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}  # input mode -> channels of the network input
@@ -278,25 +278,24 @@ class GraspDataset(torch.utils.data.Dataset):
         matrix = self.transform(index)
         rgb = warp_crop(rgb, matrix, self.output_size) if rgb is not None else None
         depth = warp_crop(depth, matrix, self.output_size) if depth is not None else None
-        rects = [GraspRectangle(c).transformed(matrix) for c in self.rectangles[index]]
-        corners = np.stack([r.corners for r in rects]).astype(np.float32)
+        corners = transform_points(self.rectangles[index], matrix)  # (an affine map keeps the corners' order)
         item = (
             torch.from_numpy(preprocess(rgb, depth, self.input)),
-            torch.from_numpy(self.targets(rects)),
-            torch.from_numpy(corners),
+            torch.from_numpy(self.targets(corners)),
+            torch.from_numpy(corners.astype(np.float32)),
         )
         if self.cache and self.augmentation is None:
             self._items[index] = item
         return item
 
-    def targets(self, rectangles) -> np.ndarray:
-        """The 4 target maps of ``rectangles`` (in crop pixels), ``target_stride`` times coarser than the crop."""
+    def targets(self, corners) -> np.ndarray:
+        """The 4 target maps of rectangles (K x 4 x 2 corners in crop pixels), ``target_stride`` times coarser."""
         k, size = self.target_stride, self.output_size // self.target_stride
         if k == 1:
-            return encode(*draw_maps(rectangles, (size, size)))
+            return encode(*draw_maps(corners, (size, size)))
         # Crop pixel x lies at (x + 0.5) / k - 0.5 on the coarse grid; widths stay in crop pixels.
         to_grid = np.array([[1 / k, 0, 0.5 / k - 0.5], [0, 1 / k, 0.5 / k - 0.5]])
-        quality, angle, width = draw_maps([r.transformed(to_grid) for r in rectangles], (size, size))
+        quality, angle, width = draw_maps(transform_points(corners, to_grid), (size, size))
         return encode(quality, angle, width * k)
 
     @staticmethod

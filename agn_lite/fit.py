@@ -100,14 +100,22 @@ def epoch_indices(n_samples: int, config, epoch: int, rank: int = 0, world: int 
 
 
 def lr_schedule(optimiser, config, start_step: int = 0) -> torch.optim.lr_scheduler.LambdaLR:
-    """torch's ``LambdaLR`` for the run's schedule (constant, or a cosine decay to 0), at ``start_step``.
+    """torch's ``LambdaLR`` for the run's schedule, at ``start_step``.
 
-    Set from the step number, so a resumed run continues the schedule exactly.
+    ``constant``; ``cosine``, a cosine decay to 0 over the run; ``warmup-cosine``, the
+    same after a linear rise from 0 over the first ``config.warmup`` of the steps (a high
+    peak rate is safe only once Adam's moment estimates have settled). Set from the step
+    number, so a resumed run continues the schedule exactly.
     """
     total = config.epochs * config.batches_per_epoch
+    warmup = round(config.warmup * total) if config.schedule == "warmup-cosine" else 0
 
     def factor(step):
-        return 0.5 * (1 + math.cos(math.pi * min(step / total, 1.0))) if config.schedule == "cosine" else 1.0
+        if config.schedule == "constant":
+            return 1.0
+        if step < warmup:
+            return (step + 1) / warmup
+        return 0.5 * (1 + math.cos(math.pi * min((step - warmup) / (total - warmup), 1.0)))
 
     for group in optimiser.param_groups:
         group.setdefault("initial_lr", config.lr)

@@ -161,13 +161,18 @@ class GraspRectangle:
 
     def transformed(self, matrix) -> GraspRectangle:
         """This rectangle under a 2x3 affine pixel transform (as used by ``cv2.warpAffine``)."""
-        matrix = np.asarray(matrix, dtype=float)
-        return GraspRectangle(self.corners @ matrix[:, :2].T + matrix[:, 2], _in_order=True)
+        return GraspRectangle(transform_points(self.corners, matrix), _in_order=True)
 
     def scaled_width(self, factor: float) -> GraspRectangle:
         """The same grasp with its opening scaled by ``factor`` about the centre, jaw unchanged."""
         grasp = self.to_grasp()
         return replace(grasp, width=grasp.width * factor).to_rectangle()
+
+
+def transform_points(points, matrix) -> np.ndarray:
+    """``points`` (... x 2 array of ``(x, y)``) under a 2x3 affine pixel transform (as used by ``cv2.warpAffine``)."""
+    matrix = np.asarray(matrix, dtype=float)
+    return np.asarray(points, dtype=float) @ matrix[:, :2].T + matrix[:, 2]
 
 
 def as_rectangle(item) -> GraspRectangle:
@@ -181,20 +186,35 @@ def polygon_mask(corners, shape) -> np.ndarray:
     A centre on an edge counts as inside; either corner orientation works. (``cv2.fillPoly``
     also fills pixels the edges only graze: ~5% more pixels on Cornell rectangles.)
     """
-    corners = np.asarray(corners, dtype=float)
-    mask = np.zeros(shape[:2], bool)
-    x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int), 0)
-    x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 1, (shape[1], shape[0]))
+    return last_inside(np.asarray(corners, dtype=float)[None], shape) == 0
+
+
+def last_inside(polygons, shape, chunk: int = 1 << 20) -> np.ndarray:
+    """Per pixel of ``shape``, the index of the last convex polygon (of K x N x 2 corners) holding it, or -1.
+
+    :func:`polygon_mask` for many polygons at once (:func:`~agn_lite.maps.draw_maps`: the last
+    rectangle wins), evaluated on their bounding box only; ``chunk`` bounds the pixels x
+    polygons computed together (the memory), not the result.
+    """
+    polygons = np.asarray(polygons, dtype=float)
+    last = np.full(shape[:2], -1, np.int64)
+    if not len(polygons):
+        return last
+    x0, y0 = np.maximum(np.floor(polygons.min(axis=(0, 1))).astype(int), 0)
+    x1, y1 = np.minimum(np.ceil(polygons.max(axis=(0, 1))).astype(int) + 1, (shape[1], shape[0]))
     if x0 >= x1 or y0 >= y1:
-        return mask
-    ys, xs = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]  # the bounding box's grid
-    edges = np.roll(corners, -1, axis=0) - corners
-    # Inside: on the same side of every edge (cross products of one sign).
-    cross = edges[:, 0, None, None] * (ys - corners[:, 1, None, None]) - edges[:, 1, None, None] * (
-        xs - corners[:, 0, None, None]
-    )
-    mask[y0:y1, x0:x1] = (cross >= 0).all(axis=0) | (cross <= 0).all(axis=0)
-    return mask
+        return last
+    ys, xs = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]
+    box = last[y0:y1, x0:x1]
+    step = max(1, chunk // box.size)
+    for start in range(0, len(polygons), step):
+        corners = polygons[start : start + step, :, None, None, :]  # K x N x 1 x 1 x 2
+        edges = np.roll(corners, -1, axis=1) - corners
+        cross = edges[..., 0] * (ys - corners[..., 1]) - edges[..., 1] * (xs - corners[..., 0])
+        inside = (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)  # K x h x w
+        hit = inside.any(axis=0)
+        box[hit] = start + len(inside) - 1 - np.argmax(inside[::-1], axis=0)[hit]
+    return last
 
 
 # --- label files ----------------------------------------------------------------------

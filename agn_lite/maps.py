@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from . import checks
-from .grasp import Grasp, polygon_mask
+from .grasp import Grasp, last_inside, wrap_angle
 
 WIDTH_SCALE = 150.0  # px: widths are stored as width / WIDTH_SCALE, clipped to [0, 1]
 MIN_WIDTH = 1.0  # px: the narrowest decoded opening (a Grasp needs a width above 0)
@@ -23,15 +23,32 @@ def draw_maps(rectangles, shape, shrink: float = 1 / 3):
     Each rectangle is drawn with its opening scaled by ``shrink`` (GG-CNN's centre third:
     only pixels near the middle of a grasp are good grasp centres): quality 1 inside,
     angle (radians) and width (pixels) written into the same pixels, the last rectangle winning.
+    ``rectangles`` are :class:`~agn_lite.grasp.GraspRectangle` s or a K x 4 x 2 array of their corners.
     """
-    q_map = np.zeros(shape[:2], np.float32)
+    corners = np.asarray([getattr(r, "corners", r) for r in rectangles], float).reshape(-1, 4, 2)
+    opening = corners[:, 1] - corners[:, 0]
+    angle = wrap_angle(np.arctan2(-opening[:, 1], opening[:, 0]))  # GraspRectangle.angle, for all at once
+    width = np.hypot(opening[:, 0], opening[:, 1])
+    length = np.hypot(*(corners[:, 2] - corners[:, 1]).T)
+    # The centre third: the same grasp with its opening scaled (GraspRectangle.scaled_width).
+    half_opening = np.stack([np.cos(angle), -np.sin(angle)], axis=1) * (width * shrink / 2)[:, None]
+    half_jaw = np.stack([np.sin(angle), np.cos(angle)], axis=1) * (length / 2)[:, None]
+    centre = corners.mean(axis=1)
+    drawn = np.stack(
+        [
+            centre - half_opening - half_jaw,
+            centre + half_opening - half_jaw,
+            centre + half_opening + half_jaw,
+            centre - half_opening + half_jaw,
+        ],
+        axis=1,
+    )
+    last = last_inside(drawn, shape)  # per pixel, the last rectangle that covers it (-1: none)
+    inside = last >= 0
+    q_map = inside.astype(np.float32)
     angle_map, width_map = np.zeros_like(q_map), np.zeros_like(q_map)
-    for rectangle in rectangles:
-        grasp = rectangle.to_grasp()
-        inside = polygon_mask(rectangle.scaled_width(shrink).corners, shape)
-        q_map[inside] = 1.0
-        angle_map[inside] = grasp.angle
-        width_map[inside] = grasp.width
+    angle_map[inside] = angle[last[inside]]
+    width_map[inside] = width[last[inside]]
     return q_map, angle_map, width_map
 
 

@@ -10,6 +10,7 @@ from agn_lite.errors import InputError
 from agn_lite.grasp import (
     Grasp,
     GraspRectangle,
+    last_inside,
     load_cornell_rectangles,
     load_jacquard_grasps,
     polygon_mask,
@@ -82,6 +83,23 @@ def test_polygon_mask_is_the_pixel_centres_inside_or_on_the_edge():
     r = Grasp(10, 10, 0.3, 11, 7).to_rectangle()
     filled = cv2.fillPoly(np.zeros((20, 20), np.uint8), [np.round(r.corners).astype(np.int32)], 1)
     assert filled.sum() > polygon_mask(r.corners, (20, 20)).sum()
+
+
+def test_last_inside_is_the_last_polygon_holding_each_pixel():
+    # Overlapping rectangles, a few beyond the border; a small chunk splits them into several passes.
+    rng = np.random.default_rng(1)
+    rects = [
+        Grasp(*rng.uniform(-5, 45, 2), rng.uniform(-1.6, 1.6), *rng.uniform(1, 30, 2)).to_rectangle() for _ in range(25)
+    ]
+    ys, xs = np.mgrid[0:40, 0:48]
+    expected = np.full((40, 48), -1)
+    for k, r in enumerate(rects):  # independent: shapely's point-in-polygon (boundary included), last one wins
+        expected[shapely.intersects_xy(r.polygon(), xs, ys)] = k
+    corners = np.stack([r.corners for r in rects])
+    for chunk in (1 << 20, 5000):
+        np.testing.assert_array_equal(last_inside(corners, (40, 48), chunk=chunk), expected)
+    assert (last_inside(corners[:0], (40, 48)) == -1).all()
+    assert (last_inside(corners + 1000, (40, 48)) == -1).all()  # all outside the image
 
 
 def write(tmp_path, name, text, newline="\r\n"):

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from agn_lite.grasp import Grasp, load_cornell_rectangles
+from agn_lite.grasp import Grasp, load_cornell_rectangles, polygon_mask
 from agn_lite.maps import MIN_WIDTH, WIDTH_SCALE, decode, detect_grasps, draw_maps, encode
 from agn_lite.metrics import angle_difference, is_correct
 
@@ -24,6 +24,20 @@ def test_last_rectangle_wins_where_rectangles_overlap():
     b = Grasp(50, 50, 0.5, 45, 30).to_rectangle()
     _, angle, width = draw_maps([a, b], (100, 100))
     assert angle[50, 50] == pytest.approx(0.5) and width[50, 50] == pytest.approx(45)
+
+
+def test_maps_are_each_rectangle_drawn_in_turn(cornell_dir):
+    # Independent of draw_maps' vectorised geometry: one rectangle at a time, through Grasp and polygon_mask.
+    for label in sorted(cornell_dir.glob("pcd*cpos.txt"))[:20]:
+        rects = load_cornell_rectangles(label)
+        expected = [np.zeros((480, 640), np.float32) for _ in range(3)]
+        for r in rects:
+            inside = polygon_mask(r.scaled_width(1 / 3).corners, (480, 640))
+            for target, value in zip(expected, (1.0, r.to_grasp().angle, r.width)):
+                target[inside] = value
+        for shape_as in (rects, np.stack([r.corners for r in rects])):  # rectangles or their corners
+            for got, want in zip(draw_maps(shape_as, (480, 640)), expected):
+                np.testing.assert_array_equal(got, want)
 
 
 def test_width_encoding_round_trips_through_one_constant():

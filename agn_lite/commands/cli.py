@@ -380,6 +380,7 @@ TRAIN_FLAGS = {
     "attention_loss": "weight of the kit's attention supervision (an extension; 0 = the paper's AGN)",
     "positive_weight": "weight of the pixels inside a grasp in the loss (1 = plain MSE)",
     "schedule": "learning-rate schedule",
+    "warmup": "warmup-cosine: the share of the steps over which the learning rate rises from 0",
     "select": "what best.pt holds: the epoch of the best validation accuracy, or the last one",
 }
 

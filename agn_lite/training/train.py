@@ -50,7 +50,7 @@ from ..splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
 from .device import ensure_threads, resolve_device
 from .runs import RUN_FILES, changed_settings, read_last_checkpoint, repair_history, run_folder
 
-SCHEDULES = ("cosine", "constant")
+SCHEDULES = ("cosine", "warmup-cosine", "constant")
 SELECTIONS = ("last", "validation")  # what best.pt holds: the last epoch, or the best on the validation split
 # The settings that take one of a few names: TrainConfig.validate and the command line both read them here.
 CHOICES = {
@@ -88,7 +88,8 @@ class TrainConfig:
     output_size: int = 224
     crop: str = "gt_centre"
     positive_weight: float = 10.0  # see loss.grasp_loss; 1 = plain MSE
-    schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, or "constant"
+    schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, "warmup-cosine" or "constant"
+    warmup: float = 0.05  # warmup-cosine: the share of the steps over which the learning rate rises from 0
     select: str = "validation"  # best.pt: the best validation accuracy, or "last" (the last epoch)
     attention_loss: float = 0.0  # the kit's extension: weight of loss.attention_loss (0 = the paper's AGN)
     init: str | None = None  # start from this checkpoint's weights (fine-tuning), not from random ones
@@ -124,6 +125,7 @@ class TrainConfig:
         if self.init is not None:
             checks.input_file(self.init, "--init")
         checks.between(self.val_fraction, "--val-fraction", 0, 1)
+        checks.between(self.warmup, "--warmup", 0, 1)
         if self.folds:
             checks.count(self.folds, "--folds", minimum=2)
             checks.count(self.fold, "fold", minimum=0, maximum=self.folds - 1)
@@ -337,7 +339,7 @@ def _resume(path: Path, config: dict, model, optimiser, device):
     payload = read_last_checkpoint(path, map_location=device)
     old = {"select": "validation"} | payload["config"]  # runs from before select existed chose on validation
     # A constant learning rate lets a finished run be extended; a cosine schedule depends on the total.
-    keys = RESUME_KEYS + (("epochs",) if config.get("schedule") == "cosine" else ())
+    keys = RESUME_KEYS + (("epochs",) if config.get("schedule") != "constant" else ())
     changed = changed_settings(old, config, keys)
     if changed:
         raise InputError(f"--resume: '{path}' was trained with different settings (" + ", ".join(changed) + ")")
