@@ -49,6 +49,35 @@ def test_the_learning_rate_falls_to_zero_over_the_run_or_stays(schedule):
     assert resumed.param_groups[0]["lr"] == pytest.approx(rates[4])
 
 
+def test_warmup_rises_to_the_full_rate_then_falls_as_a_cosine():
+    # 20 steps, a fifth of them warm-up: 0.25, 0.5, 0.75, 1 of the rate, then a half cosine over the 16 left.
+    config = TrainConfig(data="unused", epochs=2, batches_per_epoch=10, lr=0.01, schedule="warmup-cosine", warmup=0.2)
+    optimiser = torch.optim.SGD(torch.nn.Linear(1, 1).parameters(), lr=config.lr)
+    scheduler = lr_schedule(optimiser, config)
+    rates = []
+    for _ in range(20):
+        rates.append(optimiser.param_groups[0]["lr"])
+        optimiser.step()
+        scheduler.step()
+    rates.append(optimiser.param_groups[0]["lr"])
+    assert rates[:5] == pytest.approx([0.0025, 0.005, 0.0075, 0.01, 0.01])
+    assert rates[12] == pytest.approx(0.005) and rates[20] == pytest.approx(0.0, abs=1e-12)
+    assert all(a > b for a, b in zip(rates[4:], rates[5:]))
+    resumed = torch.optim.SGD(torch.nn.Linear(1, 1).parameters(), lr=config.lr)
+    lr_schedule(resumed, config, start_step=2)  # resumed inside the warm-up
+    assert resumed.param_groups[0]["lr"] == pytest.approx(rates[2])
+
+
+def test_a_run_from_before_warmup_existed_resumes(tiny_dataset, tmp_path):
+    train(tiny_config(tiny_dataset, epochs=1, schedule="constant"), tmp_path / "run", progress=False)
+    last = tmp_path / "run" / "last.pt"
+    payload = torch.load(last, weights_only=True)
+    del payload["config"]["warmup"]  # as a checkpoint written before the setting existed
+    torch.save(payload, last)
+    history = train(tiny_config(tiny_dataset, schedule="constant"), tmp_path / "run", resume=True, progress=False)
+    assert [e["epoch"] for e in history["epochs"]] == [1, 2]
+
+
 def test_training_writes_checkpoints_and_history(tiny_dataset, tmp_path):
     history = train(tiny_config(tiny_dataset), tmp_path / "run", progress=False)
     run = tmp_path / "run"

@@ -50,7 +50,7 @@ from ..models import switch_gates
 from ..synthetic import ensure_dataset
 from ..training.device import resolve_device, use_threads
 from ..training.runs import changed_settings
-from ..training.train import RESUME_KEYS, TrainConfig, train
+from ..training.train import RESUME_KEYS, TrainConfig, as_trained, train
 from ..workers import exit_with_parent
 from .bench import benchmark, training_speed
 from .report import LABELS, markdown_report
@@ -107,7 +107,7 @@ def _state(config: TrainConfig, run_dir: Path) -> tuple[str, int]:
     if not last.is_file():
         return "new", 0  # at most a best.pt from an interrupted first epoch: nothing worth keeping
     payload = read_checkpoint(last)
-    changed = changed_settings(payload["config"], dataclasses.asdict(config), RESUME_KEYS + ("epochs",))
+    changed = changed_settings(as_trained(payload["config"]), dataclasses.asdict(config), RESUME_KEYS + ("epochs",))
     if changed:
         raise InputError(
             f"'{run_dir}' holds a run with other settings ({', '.join(changed)}): "

@@ -333,11 +333,17 @@ def _better(a: dict, b: dict) -> bool:
 RESUME_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig) if f.name != "epochs")
 
 
+def as_trained(config: dict) -> dict:
+    """A stored run's ``config`` with each setting added since it was written, at the value that run used."""
+    # Before select existed runs chose on validation; before warmup, no schedule warmed up (its value is unused).
+    return {"select": "validation", "warmup": TrainConfig.warmup} | config
+
+
 def _resume(path: Path, config: dict, model, optimiser, device):
     if not path.is_file():
         raise InputError(f"--resume: no '{path}' to resume from (start without --resume)")
     payload = read_last_checkpoint(path, map_location=device)
-    old = {"select": "validation"} | payload["config"]  # runs from before select existed chose on validation
+    old = as_trained(payload["config"])
     # A constant learning rate lets a finished run be extended; a cosine schedule depends on the total.
     keys = RESUME_KEYS + (("epochs",) if config.get("schedule") != "constant" else ())
     changed = changed_settings(old, config, keys)
