@@ -226,8 +226,8 @@ def shipped_results() -> dict:
     ``weights/reproduce_results.json``: per run (``runs["agn_seed1"]`` ...) its model,
     seed and accuracy per crop and Jaccard threshold; ``summary[model][crop][J]`` the
     spread over seeds (:func:`agn_lite.analysis.over_seeds.spread`); ``agn_vs_fcn`` the verdicts of
-    :func:`agn_lite.analysis.over_seeds.compare_runs`. Its runs train the paper's budget (1,500 steps);
-    the shipped synthetic checkpoints trained longer (see :func:`budget_study`).
+    :func:`agn_lite.analysis.over_seeds.compare_runs`. Its runs train ``reproduce``'s recipe
+    (``commands.reproduce.RECIPE``); the shipped synthetic checkpoints trained longer (see :func:`budget_study`).
     """
     return json.loads((WEIGHTS_DIR / "reproduce_results.json").read_text())
 

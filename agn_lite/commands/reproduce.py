@@ -62,9 +62,13 @@ MODELS = {
     "agn+att": dict(model="agn", attention_loss=0.5),
     "ggcnn": dict(model="ggcnn"),
 }
-# Full: the training defaults for FCN and AGN. Quick: a ~2-minute smoke test, not a result.
+# The recipe of every run: twice the paper's steps, at three times its learning rate reached by a
+# warm-up (Adam's moment estimates settle first). Why, over three seeds: the model card's "The main job's recipe".
+RECIPE = dict(epochs=60, lr=3e-3, schedule="warmup-cosine")
+# Full: every model with RECIPE. Quick: a smoke test of a few steps, not a result.
 BUDGETS = {
-    "full": dict(
+    "full": RECIPE
+    | dict(
         select="last",  # best.pt = the end of the schedule (see training/train.py: measured better here)
         seeds=(0, 1, 2),
         ggcnn_seeds=(0,),
@@ -72,7 +76,8 @@ BUDGETS = {
         bench_runs=200,
         train_steps=60,
     ),
-    "quick": dict(
+    "quick": RECIPE
+    | dict(
         select="last",
         seeds=(0, 1),
         ggcnn_seeds=(0,),
