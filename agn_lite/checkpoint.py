@@ -16,6 +16,7 @@ import pickle
 import tempfile
 import warnings
 import zipfile
+import zlib
 from pathlib import Path
 
 import torch
@@ -127,6 +128,19 @@ def _why_unreadable(path: Path, error: Exception) -> str:
     return f"torch cannot read it ({type(error).__name__})"
 
 
+def _damaged_member(path: Path) -> str | None:
+    """The first member of the zip file that ``torch.save`` wrote whose CRC does not match, or None.
+
+    ``torch.load`` does not check the CRCs: one flipped byte in a weight would load silently.
+    Files that are not zips (or not readable) are left to ``torch.load``'s refusal.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return archive.testzip()
+    except (OSError, zipfile.BadZipFile, EOFError, zlib.error):  # not a zip, or unreadable: torch.load says why
+        return None
+
+
 def _problem(payload) -> str | None:
     """What is missing from a loaded checkpoint dict, or None when it is complete."""
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
@@ -146,11 +160,18 @@ def _problem(payload) -> str | None:
 def read_checkpoint(path, map_location="cpu") -> dict:
     """Load a checkpoint dict safely (``weights_only=True``), with clear errors for wrong files.
 
-    Raises :class:`InputError` for a missing or unreadable file, a file of another
-    kind, a dict without a usable ``config`` or ``state_dict``, and weights that are
-    not finite (a diverged training run).
+    Raises :class:`InputError` for a missing, unreadable or damaged file (a zip member
+    whose CRC does not match), a file of another kind, a dict without a usable
+    ``config`` or ``state_dict``, a config whose settings ``train`` would refuse, and
+    weights that are not finite (a diverged training run).
     """
     path = input_file(path, "checkpoint")
+    damaged = _damaged_member(path)
+    if damaged:
+        raise InputError(
+            f"'{path}' is damaged: its part '{damaged}' fails its checksum (a changed byte); "
+            f"use another copy, or train again"
+        )
     try:
         with warnings.catch_warnings():  # torch warns about pickle protocols before refusing a file
             warnings.simplefilter("ignore")
@@ -160,6 +181,9 @@ def read_checkpoint(path, map_location="cpu") -> dict:
     problem = _problem(payload)
     if problem:
         raise InputError(f"'{path}' is not a checkpoint of this kit: {problem}")
+    from .training.train import check_stored_config  # here: the trainer imports this module
+
+    check_stored_config(payload["config"], path)
     if not all(torch.isfinite(v).all() for v in payload["state_dict"].values() if v.is_floating_point()):
         raise InputError(
             f"'{path}' holds non-finite weights (NaN or inf): its training diverged; "

@@ -34,6 +34,20 @@ def _real(value, name: str, expected: str) -> float:
     return float(value)
 
 
+def finite(value, name: str) -> float:
+    """``value`` as a float, if it is a finite number (not NaN, not infinite)."""
+    return _real(value, name, "a finite number")
+
+
+def point(value, name: str) -> tuple[float, float]:
+    """``value`` as ``(x, y)`` floats, if it is a pair of finite numbers (a NaN centre crashes OpenCV)."""
+    try:
+        x, y = value
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an (x, y) pair of numbers, got {value!r}"[:200]) from None
+    return finite(x, f"{name} x"), finite(y, f"{name} y")
+
+
 def positive(value, name: str) -> float:
     """``value`` as a float, if it is a finite number above 0."""
     expected = "a number above 0"

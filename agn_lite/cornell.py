@@ -25,7 +25,7 @@ import numpy as np
 
 from .checks import input_file
 from .errors import InputError
-from .images import check_bytes, check_image, check_size
+from .images import check_bytes, check_image
 
 _LABEL_NAME = re.compile(r"pcd(\d+)cpos\.txt$")
 
@@ -64,7 +64,7 @@ def _read_image(path, flags) -> np.ndarray:
         raise InputError(f"cannot read '{path}' ({e.strerror})") from None
     if not content:
         raise InputError(f"cannot decode '{path}': the file is empty (0 bytes)")
-    check_image(str(path), content)  # a PNG/JPEG header's width and height, before decoding them
+    check_image(str(path), content)  # the format, and the header's width and height, before decoding them
     # imdecode rather than imread: it also opens non-ASCII paths on Windows.
     data = np.frombuffer(content, np.uint8)
     image, as_is = decode_image(data, flags), None
@@ -77,7 +77,6 @@ def _read_image(path, flags) -> np.ndarray:
         )
     if image is None:
         raise InputError(f"cannot decode '{path}': not a valid image file (corrupt or wrong format)")
-    check_size(str(path), image.shape[1], image.shape[0])  # formats without a header check (TIFF, BMP)
     return image
 
 

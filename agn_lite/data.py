@@ -142,6 +142,8 @@ def image_centre(shape) -> np.ndarray:
 def warp_crop(image: np.ndarray, matrix: np.ndarray, output_size: int) -> np.ndarray:
     """``image`` (H x W or H x W x C) through the 2 x 3 image -> crop map ``matrix`` (see
     :func:`crop_transform`) into an ``output_size`` square: bilinear, edges replicated."""
+    if not np.isfinite(matrix).all():  # OpenCV crashes the whole process (a segmentation fault) on NaN or inf
+        raise InputError(f"crop transform: expected finite numbers, got {np.asarray(matrix).tolist()}")
     size = (output_size, output_size)
     return cv2.warpAffine(image, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 

@@ -66,11 +66,11 @@ def test_training_speed_runs_the_training_loop_with_data():
 
 
 def test_thread_policy(monkeypatch):
+    monkeypatch.setattr("os.cpu_count", lambda: 8)
     monkeypatch.setenv("AGN_LITE_THREADS", "3")
     assert default_threads() == 3
     monkeypatch.delenv("AGN_LITE_THREADS")
-    monkeypatch.setenv("OMP_NUM_THREADS", "x")  # not a number: ignored
-    monkeypatch.setattr("os.cpu_count", lambda: 8)
+    monkeypatch.setenv("OMP_NUM_THREADS", "x")  # not a number: OpenMP's own forms are ignored
     assert default_threads() == 4
     before = torch.get_num_threads()
     try:

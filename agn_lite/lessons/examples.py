@@ -81,8 +81,11 @@ def augmented_crop(
     checks.image(image, "augmented_crop: image")
     checks.not_empty(rectangles, "augmented_crop: rectangles", "grasp rectangles")
     rectangles = [as_rectangle(r) for r in rectangles]
+    checks.finite(rotation_deg, "augmented_crop: rotation_deg")
+    checks.positive(zoom, "augmented_crop: zoom")
     if centre is None:
         centre = np.concatenate([r.corners for r in rectangles]).mean(axis=0)
+    centre = checks.point(centre, "augmented_crop: centre")
     matrix = crop_transform(centre, size, math.radians(rotation_deg), zoom)
     return warp_crop(image, matrix, size), [r.transformed(matrix) for r in rectangles], matrix
 

@@ -26,12 +26,25 @@ ENV_VAR = "AGN_LITE_THREADS"
 
 
 def default_threads() -> int:
-    """``$AGN_LITE_THREADS``, else ``$OMP_NUM_THREADS``, else half the CPU cores (at least 1)."""
+    """``$AGN_LITE_THREADS``, else ``$OMP_NUM_THREADS``, else half the CPU cores (at least 1).
+
+    A count above the machine's cores is refused (:class:`InputError`): torch crashes
+    the process (a segmentation fault) asked for 100000 threads. ``$AGN_LITE_THREADS``
+    must be a whole number; ``$OMP_NUM_THREADS`` is OpenMP's own and may hold forms
+    the kit does not use ("4,2"), which are ignored.
+    """
+    cores = os.cpu_count() or 1
     for name in (ENV_VAR, "OMP_NUM_THREADS"):
         value = os.environ.get(name, "").strip()
-        if value.isdigit() and int(value) > 0:
-            return int(value)
-    return max(1, (os.cpu_count() or 2) // 2)
+        if not value or (name != ENV_VAR and not value.isdigit()):
+            continue
+        if not value.isdigit() or not 1 <= int(value) <= cores:
+            raise InputError(
+                f"environment variable {name}={value!r}: expected a whole number of threads from 1 to {cores} "
+                f"(this machine's CPU cores)"
+            )
+        return int(value)
+    return max(1, cores // 2)
 
 
 _chosen: int | None = None  # the threads this process chose with use_threads, if it did

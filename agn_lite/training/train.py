@@ -136,6 +136,24 @@ class TrainConfig:
         return make_splits(self.data, **{name: getattr(self, name) for name in SPLIT_SETTINGS})
 
 
+def check_stored_config(config: dict, path) -> None:
+    """Refuse the config stored in checkpoint ``path`` if ``train`` would refuse one of its settings.
+
+    A hand-edited or damaged config (``output_size: "224"``, ``fold`` 7 of 5, ``data: ""``)
+    would otherwise give a traceback, or score other images than the run's. Settings a
+    checkpoint does not store take their defaults (older kits stored fewer); ``init`` is
+    not checked (the file it started from need not exist here).
+    """
+    data = config.get("data")  # None: a checkpoint that does not record its data
+    if data is not None and (not isinstance(data, str) or not data.strip()):
+        raise InputError(f"'{path}': its config's data is {data!r}: expected the path of the folder it was trained on")
+    fields = {f.name for f in dataclasses.fields(TrainConfig)} - {"data", "init"}
+    try:
+        TrainConfig(data="", **{k: v for k, v in config.items() if k in fields}).validate()
+    except InputError as e:
+        raise InputError(f"'{path}': its config holds a setting train refuses ({e}): edited by hand?") from None
+
+
 def _flag(name: str) -> str:
     """The command-line flag of setting ``name``: ``batch_size`` -> ``--batch-size`` (output_size has none)."""
     return name if name == "output_size" else "--" + name.replace("_", "-")

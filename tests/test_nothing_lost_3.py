@@ -1,0 +1,230 @@
+"""Issue 32: nothing lost, round 3. One section per problem of the issue, each table-driven.
+
+Bounded TIFFs, an ``--overwrite`` that no kill can break, runs that know their data
+changed, checkpoints checked end to end, a full disk, crashes of the process, and the
+instructor page's server.
+"""
+
+import dataclasses
+import math
+import shutil
+import struct
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import agn_lite.cornell as cornell_module
+from agn_lite.checkpoint import read_checkpoint, save_checkpoint
+from agn_lite.commands.cli import main
+from agn_lite.cornell import load_depth, load_rgb
+from agn_lite.errors import InputError
+from agn_lite.grasp import Grasp
+from agn_lite.lessons.examples import augmented_crop
+from agn_lite.models import build_model
+from agn_lite.training.train import TrainConfig
+
+from .test_bad_inputs import TINY, _samples
+
+
+def cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error_line(code, err, *needles):
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("error: "), err
+    assert all(needle in lines[0] for needle in needles), lines[0]
+
+
+# --- 1. TIFF decompression bombs are refused from the header, before any decoding ---------------
+
+
+def tiff(width: int, height: int, samples: int = 1, bits: int = 32, big: bool = False) -> bytes:
+    """A TIFF of a few hundred bytes whose header declares ``width`` x ``height`` pixels (and holds no pixel).
+
+    Little-endian; ``big``: BigTIFF (8-byte counts and offsets), with one sample a pixel.
+    One BitsPerSample value fits in its directory entry; several are stored after the directory.
+    """
+    assert samples == 1 or not big  # (several values would fit in a BigTIFF entry: not written here)
+    count_format, offset_format, entry_size = ("Q", "Q", 20) if big else ("H", "I", 12)
+    ifd_at = 16 if big else 8
+    n_entries = 5
+    values_at = (
+        ifd_at + struct.calcsize("<" + count_format) + n_entries * entry_size + struct.calcsize("<" + offset_format)
+    )
+    entries = [  # (tag, type: 3 SHORT, 4 LONG, count, value or offset of the values)
+        (256, 4, 1, width),
+        (257, 4, 1, height),
+        (258, 3, samples, bits if samples == 1 else values_at),
+        (277, 3, 1, samples),
+        (339, 3, 1, 3 if bits == 32 else 1),  # SampleFormat: float, or unsigned integers
+    ]
+    header = b"II+\0" + struct.pack("<HHQ", 8, 0, ifd_at) if big else b"II*\0" + struct.pack("<I", ifd_at)
+    ifd = struct.pack("<" + count_format, n_entries)
+    for entry in entries:
+        ifd += struct.pack(f"<HH{offset_format}{offset_format}", *entry)
+    ifd += struct.pack("<" + offset_format, 0)  # no next directory
+    return header + ifd + (struct.pack(f"<{samples}H", *[bits] * samples) if samples > 1 else b"")
+
+
+@pytest.fixture
+def never_decoded(monkeypatch):
+    """Make decoding a header-only file (a bomb: under 200 bytes) fail the test; other images decode as usual."""
+    real = cornell_module.decode_image
+
+    def decode(data, flags):
+        assert len(data) >= 200, "a bomb was decoded before its header was checked"
+        return real(data, flags)
+
+    monkeypatch.setattr(cornell_module, "decode_image", decode)
+
+
+BOMBS = [  # (case, file name, content, reader, what the refusal says)
+    ("float-depth", "bomb.tiff", tiff(30000, 30000), load_depth, ["too large", "30000 x 30000"]),
+    ("rgb", "bomb.tiff", tiff(30000, 30000, 3, 8), load_rgb, ["too large", "30000 x 30000"]),
+    ("bigtiff", "bomb.tif", tiff(30000, 30000, big=True), load_depth, ["too large", "30000 x 30000"]),
+    ("16-bytes-a-pixel", "deep.tiff", tiff(7000, 7000, 4, 32), load_depth, ["too large", "MB decoded"]),
+    ("tiff-named-png", "bomb.png", tiff(30000, 30000, 3, 8), load_rgb, ["holds a TIFF image", "PNG"]),
+    ("tiff-named-jpg", "small.jpg", tiff(64, 48, 3, 8), load_rgb, ["holds a TIFF image", "JPEG"]),
+]
+
+
+@pytest.mark.parametrize("name,content,reader,needles", [c[1:] for c in BOMBS], ids=[c[0] for c in BOMBS])
+def test_tiff_bombs_are_refused_from_their_header(tmp_path, never_decoded, name, content, reader, needles):
+    assert len(content) < 200  # the whole file: a header, no pixels
+    (tmp_path / name).write_bytes(content)
+    with pytest.raises(InputError) as refused:
+        reader(tmp_path / name)
+    message = str(refused.value)
+    assert name in message and "corrupt" not in message and all(n in message for n in needles), message
+
+
+BOMB_COMMANDS = [  # (case, how the folder's files are changed, argv, what the one line says)
+    ("predict-depth", {}, ["predict", "img.png", "--checkpoint", "depth.pt", "--depth", "bomb.tiff"], ["bomb.tiff"]),
+    ("train-depth-data", {"data/pcd0101d.tiff": "bomb"}, ["--input", "depth"], ["pcd0101d.tiff"]),
+    ("train-rgb-data-tiff-as-png", {"data/pcd0101r.png": "bomb"}, [], ["pcd0101r.png", "holds a TIFF"]),
+]
+
+
+@pytest.mark.parametrize("changes,argv,needles", [c[1:] for c in BOMB_COMMANDS], ids=[c[0] for c in BOMB_COMMANDS])
+def test_tiff_bombs_are_refused_by_every_command(tmp_path, monkeypatch, capsys, never_decoded, changes, argv, needles):
+    monkeypatch.chdir(tmp_path)
+    _samples(tmp_path / "data", 6, depth=True)
+    save_checkpoint("depth.pt", build_model("fcn", "depth"), {"model": "fcn", "input": "depth"})
+    shutil.copy("data/pcd0100r.png", "img.png")
+    Path("bomb.tiff").write_bytes(tiff(30000, 30000))
+    for path in changes:
+        Path(path).write_bytes(tiff(30000, 30000, 3, 8) if path.endswith(".png") else tiff(30000, 30000))
+    if argv[:1] != ["predict"]:
+        argv = ["train", "--data", "data", *TINY, "--out", "run", *argv]
+    one_error_line(*cli(capsys, *argv)[::2], *needles)
+    assert not Path("run").exists()
+
+
+# --- 4. a hand-edited checkpoint config is checked as strictly as the command line -----------------
+
+EDITED_CONFIGS = [  # (case, the edit, what the one line names)
+    ("output-size-0", {"output_size": 0}, ["output_size", "0"]),
+    ("output-size-negative", {"output_size": -5}, ["output_size", "-5"]),
+    ("output-size-text", {"output_size": "224"}, ["output_size", "'224'"]),
+    ("split-seed-negative", {"split_seed": -1}, ["--split-seed", "-1"]),
+    ("split-seed-text", {"split_seed": "abc"}, ["--split-seed", "'abc'"]),
+    ("max-images-text", {"max_images": "5"}, ["max_images", "'5'"]),
+    ("fold-7-of-5", {"folds": 5, "fold": 7}, ["fold", "7"]),
+    ("data-number", {"data": 123}, ["data", "123"]),
+    ("data-empty", {"data": ""}, ["data", "''"]),
+    ("crop-unknown", {"crop": "centre"}, ["--crop", "'centre'"]),
+]
+
+
+@pytest.fixture(scope="module")
+def trained_config(tmp_path_factory):
+    """A config as train stores it, for a run on twelve samples."""
+    data = _samples(tmp_path_factory.mktemp("edited") / "data", 12)
+    return dataclasses.asdict(TrainConfig(data=str(data), model="fcn", test_fraction=0.2, val_fraction=0.2))
+
+
+@pytest.mark.parametrize("edit,needles", [c[1:] for c in EDITED_CONFIGS], ids=[c[0] for c in EDITED_CONFIGS])
+def test_an_edited_checkpoint_config_is_refused_in_one_line(tmp_path, capsys, trained_config, edit, needles):
+    save_checkpoint(tmp_path / "edited.pt", build_model("fcn"), trained_config | edit)
+    for argv in (
+        ["evaluate", "--checkpoint", tmp_path / "edited.pt"],
+        ["predict", "x.png", "--checkpoint", tmp_path / "edited.pt"],
+    ):
+        one_error_line(*cli(capsys, *argv)[::2], "edited.pt", "config", *needles)
+
+
+def test_an_unedited_config_and_the_shipped_weights_still_load(tmp_path, capsys, trained_config):
+    save_checkpoint(tmp_path / "run.pt", build_model("fcn"), trained_config)
+    code, out, err = cli(capsys, "evaluate", "--checkpoint", tmp_path / "run.pt")
+    assert code == 0 and "test split of the checkpoint's run" in out, err
+    for path in sorted((Path(cornell_module.__file__).parent / "weights").glob("*.pt")):
+        read_checkpoint(path)
+
+
+# --- 5. a checkpoint with one changed byte is refused, naming the part that changed ---------------
+
+
+def flip_byte(path: Path, member_suffix: str) -> str:
+    """Invert one byte in the middle of the stored data of the zip member whose name ends in ``member_suffix``."""
+    with zipfile.ZipFile(path) as archive:
+        info = next(i for i in archive.infolist() if i.filename.endswith(member_suffix))
+    content = bytearray(path.read_bytes())
+    name_length, extra_length = struct.unpack_from("<HH", content, info.header_offset + 26)  # the local header
+    start = info.header_offset + 30 + name_length + extra_length
+    content[start + info.compress_size // 2] ^= 0xFF
+    path.write_bytes(bytes(content))
+    return info.filename
+
+
+@pytest.mark.parametrize("member", ["data/0", "data/3", "data.pkl"])
+def test_a_changed_byte_in_a_checkpoint_is_refused(tmp_path, capsys, member):
+    path = tmp_path / "best.pt"
+    save_checkpoint(path, build_model("fcn"), {"model": "fcn", "input": "rgb"})
+    name = flip_byte(path, member)
+    with pytest.raises(InputError, match="damaged") as refused:
+        read_checkpoint(path)
+    assert str(path) in str(refused.value) and name in str(refused.value)
+    one_error_line(*cli(capsys, "predict", "x.png", "--checkpoint", path)[::2], "best.pt", name, "damaged")
+
+
+# --- 7. geometry and settings that crashed the process (segmentation faults) are refused ---------
+
+BAD_GEOMETRY = [  # (case, augmented_crop's keywords, the argument named)
+    ("centre-nan", {"centre": (math.nan, math.nan)}, "centre"),
+    ("centre-inf", {"centre": (math.inf, 10.0)}, "centre"),
+    ("centre-minus-inf", {"centre": (10.0, -math.inf)}, "centre"),
+    ("centre-one-number", {"centre": 5.0}, "centre"),
+    ("rotation-nan", {"rotation_deg": math.nan}, "rotation_deg"),
+    ("zoom-inf", {"zoom": math.inf}, "zoom"),
+    ("zoom-0", {"zoom": 0}, "zoom"),
+]
+
+
+@pytest.mark.parametrize("keywords,argument", [c[1:] for c in BAD_GEOMETRY], ids=[c[0] for c in BAD_GEOMETRY])
+def test_non_finite_crop_geometry_is_refused(keywords, argument):
+    image = np.full((480, 640, 3), 90, np.uint8)
+    rectangles = [Grasp(320, 240, 0.3, 50, 25).to_rectangle()]
+    with pytest.raises(InputError, match=f"augmented_crop: {argument}"):
+        augmented_crop(image, rectangles, **keywords)
+
+
+BAD_THREADS = [  # (case, environment variable, value)
+    ("above-the-cores", "AGN_LITE_THREADS", "100000"),
+    ("not-a-number", "AGN_LITE_THREADS", "abc"),
+    ("zero", "AGN_LITE_THREADS", "0"),
+    ("fraction", "AGN_LITE_THREADS", "1.5"),
+    ("openmp-above-the-cores", "OMP_NUM_THREADS", "100000"),
+]
+
+
+@pytest.mark.parametrize("variable,value", [c[1:] for c in BAD_THREADS], ids=[c[0] for c in BAD_THREADS])
+def test_thread_counts_the_machine_cannot_run_are_refused(monkeypatch, capsys, variable, value):
+    monkeypatch.setattr("agn_lite.training.device._chosen", None)
+    monkeypatch.delenv("AGN_LITE_THREADS", raising=False)
+    monkeypatch.setenv(variable, value)
+    one_error_line(*cli(capsys, "predict", "nowhere.png")[::2], variable, repr(value), "whole number")
