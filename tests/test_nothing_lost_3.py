@@ -6,7 +6,9 @@ instructor page's server.
 """
 
 import dataclasses
+import json
 import math
+import os
 import shutil
 import struct
 import zipfile
@@ -23,9 +25,10 @@ from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp
 from agn_lite.lessons.examples import augmented_crop
 from agn_lite.models import build_model
-from agn_lite.training.train import TrainConfig
+from agn_lite.training.runs import LOCK_NAME, RUN_FILES, run_folder
+from agn_lite.training.train import TrainConfig, train
 
-from .test_bad_inputs import TINY, _samples
+from .test_bad_inputs import API_TINY, TINY, _samples, snapshot
 
 
 def cli(capsys, *argv):
@@ -228,3 +231,90 @@ def test_thread_counts_the_machine_cannot_run_are_refused(monkeypatch, capsys, v
     monkeypatch.delenv("AGN_LITE_THREADS", raising=False)
     monkeypatch.setenv(variable, value)
     one_error_line(*cli(capsys, "predict", "nowhere.png")[::2], variable, repr(value), "whole number")
+
+
+# --- 2. --overwrite killed between any two of its renames loses neither run -------------------------
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    """A finished run (seed 0) in ``run`` beside its data, and the config of the run that replaces it (seed 1)."""
+    w = tmp_path_factory.mktemp("replaced")
+    data = _samples(w / "data", 12)
+    train(TrainConfig(data=str(data), **API_TINY), w / "run", progress=False)
+    return w / "run", TrainConfig(data=str(data), **API_TINY | {"seed": 1})
+
+
+def run_state(folder: Path, old: dict) -> str:
+    """``"old"``: ``folder`` holds the old run's files as they were; ``"new"``: the new run's complete set."""
+    present = sorted(name for name in RUN_FILES if (folder / name).exists())
+    if {name: snapshot(folder)[name] for name in present} == old:
+        return "old"
+    seeds = {read_checkpoint(folder / name)["config"]["seed"] for name in ("best.pt", "last.pt") if name in present}
+    if "history.json" in present:
+        seeds.add(json.loads((folder / "history.json").read_text())["config"]["seed"])
+    return "new" if present == sorted(RUN_FILES) and seeds == {1} else f"mixed: {present}, seeds {sorted(seeds)}"
+
+
+def interrupt_overwrite(monkeypatch, config, run: Path, killed: Path, k: int, when: str) -> None:
+    """``train(config, run, overwrite=True)`` interrupted (Ctrl+C) just ``when`` its ``k``-th rename.
+
+    "before": the folder is first copied to ``killed`` as a kill -9 there would leave it
+    (without the lock, whose holder would be dead).
+    """
+    real_replace, seen = os.replace, []
+
+    def interrupted(src, dst):
+        seen.append(src)
+        if len(seen) - 1 == k:
+            if when == "before":
+                shutil.copytree(run, killed, ignore=shutil.ignore_patterns(LOCK_NAME))
+            else:
+                real_replace(src, dst)
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    with monkeypatch.context() as m, pytest.raises(KeyboardInterrupt):
+        m.setattr(os, "replace", interrupted)
+        train(config, run, overwrite=True, progress=False)
+
+
+def test_overwrite_killed_at_every_rename_keeps_the_old_run_or_the_complete_new_one(
+    finished_run, tmp_path, monkeypatch, capsys
+):
+    old_run, new_config = finished_run
+    old = snapshot(old_run)
+    real_replace, calls = os.replace, []
+
+    def counting(src, dst):
+        calls.append(src)
+        real_replace(src, dst)
+
+    with monkeypatch.context() as m:  # how many renames a replacement that succeeds makes
+        m.setattr(os, "replace", counting)
+        shutil.copytree(old_run, tmp_path / "counted")
+        train(new_config, tmp_path / "counted", overwrite=True, progress=False)
+    assert run_state(tmp_path / "counted", old) == "new" and len(calls) >= 6
+
+    failures = []
+    for k in range(len(calls)):
+        for when in ("before", "after"):
+            run, killed = tmp_path / f"{k}{when}" / "run", tmp_path / f"{k}{when}" / "killed"
+            shutil.copytree(old_run, run)
+            interrupt_overwrite(monkeypatch, new_config, run, killed, k, when)
+            outcomes = {f"Ctrl+C {when}": run_state(run, old)}
+            if killed.exists():
+                code, _, err = cli(capsys, "evaluate", "--checkpoint", killed / "best.pt")
+                if code == 0 and run_state(killed, old) not in ("old", "new"):
+                    outcomes["evaluate after kill -9"] = f"scored a {run_state(killed, old)} folder"
+                for resume in (True, False):  # the next train on the folder: --resume or --overwrite
+                    folder = Path(shutil.copytree(killed, tmp_path / f"{k}{when}" / f"next-{resume}"))
+                    with run_folder(folder, resume=resume, overwrite=not resume):
+                        pass
+                    outcomes[f"kill -9, then resume={resume}"] = run_state(folder, old)
+                    left = sorted(p.name for p in folder.iterdir() if p.name not in RUN_FILES)
+                    outcomes[f"kill -9, then resume={resume}, left behind"] = str(left) if left else "old"
+            failures += [
+                f"rename {k} {when}, {case}: {state}" for case, state in outcomes.items() if state not in ("old", "new")
+            ]
+    assert not failures, "\n".join(failures)

@@ -38,7 +38,7 @@ from ..splits import split_description
 from ..synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from ..synthetic.dataset import check_complete
 from ..training.device import resolve_device, use_threads
-from ..training.runs import RUN_FILES
+from ..training.runs import RUN_FILES, replacement_in_progress
 from ..training.train import (
     CHOICES,
     FINE_TUNE_LR,
@@ -127,6 +127,11 @@ def _evaluate(args):
     device = resolve_device(args.device)
     for checkpoint in args.checkpoint:  # every file checked before any work
         checks.input_file(checkpoint, "checkpoint")
+        if replacement_in_progress(Path(checkpoint).parent):  # its files are of neither run
+            raise InputError(
+                f"'{checkpoint}' is in a run folder half-way through an interrupted --overwrite: "
+                f"run 'train' on that folder again (with --resume or --overwrite), which first puts the old run back"
+            )
     _refuse_repeats(args.checkpoint, [Path(c).resolve() for c in args.checkpoint], "is the same file as")
     loaded = [load_model(checkpoint, map_location=device) for checkpoint in args.checkpoint]
     # a copy of a checkpoint under another name would fake a zero spread just as well

@@ -11,9 +11,11 @@ whole run:
   or explicitly replaced (``--overwrite``).
 * **No replacement that loses the old run.** ``--overwrite`` deletes nothing up front:
   the old run is moved aside only once every check has passed, and removed only once
-  the new run has written its first ``last.pt`` (:class:`RunFolder`); if the new run
-  fails or is killed before that, the old one is put back (at the latest by the next
-  run on the folder).
+  the new run has written its first complete set of files (:class:`RunFolder`); if the
+  new run fails or is killed before that, the old one is put back (at the latest by the
+  next run on the folder). A journal names the step it is at, so a kill between any two
+  of its renames leaves a state the next run finishes or undoes, and ``evaluate``
+  refuses a folder in between (:func:`replacement_in_progress`).
 * **No leftovers.** Temporary files of an interrupted atomic write are removed, and a
   run that stops before writing anything leaves no new empty folder behind.
 
@@ -39,33 +41,47 @@ from ..errors import InputError
 
 RUN_FILES = ("best.pt", "last.pt", "history.json")
 LOCK_NAME = "train.lock"
-ASIDE_NAME = ".replaced-run"  # where --overwrite keeps the old run until the new one has a last.pt
+ASIDE_NAME = ".replaced-run"  # where --overwrite keeps the old run until the new one has written its files
+JOURNAL_NAME = ".overwrite.json"  # the step an --overwrite is at (see RunFolder)
 
 
 class RunFolder:
     """The folder :func:`run_folder` holds for one run; ``path`` is the folder.
 
     With ``--overwrite`` the old run stays untouched while the new one checks its
-    settings, data and ``--init``: :meth:`start` moves it aside (into ``.replaced-run``)
-    just before the first epoch, and :meth:`checkpoint_written` removes it once the new
-    run has its first ``last.pt``. A run that fails before that gets it back.
+    settings, data and ``--init``. Then the journal (``.overwrite.json``) records each
+    step before it is taken, and :func:`_settle_replaced_run` reads it to finish or undo
+    a replacement that stopped:
+
+    * ``"aside"``: the folder holds only files of the old run, the rest are in
+      ``.replaced-run`` (:meth:`start` moves them there): undone by moving them back;
+    * ``"new"``: the old run is all in ``.replaced-run``, the folder holds only files of
+      the new run, perhaps not all of them yet: undone by deleting those first;
+    * ``"done"``: the new run has written its first complete set of files
+      (:meth:`checkpoint_written`): finished by removing ``.replaced-run``.
     """
 
     def __init__(self, path: Path, replace=()):
         self.path = path
         self._replace = list(replace)  # the old run's files that --overwrite replaces
+        self._replacing = False  # the old run is aside, the new one has not written its files yet
 
     def start(self) -> None:
         """Every check has passed: move the run that is replaced aside (nothing to do otherwise)."""
         if self._replace:
+            _set_phase(self.path, "aside")
             aside = self.path / ASIDE_NAME
-            aside.mkdir()
+            aside.mkdir(exist_ok=True)
             for name in self._replace:
                 os.replace(self.path / name, aside / name)
-            self._replace = []
+            _set_phase(self.path, "new")
+            self._replace, self._replacing = [], True
 
     def checkpoint_written(self) -> None:
-        """The new run has written its first ``last.pt``: the replaced run can go."""
+        """The new run has written a complete set of files: the replaced run can go."""
+        if self._replacing:
+            _set_phase(self.path, "done")
+            self._replacing = False
         _settle_replaced_run(self.path)
 
 
@@ -87,10 +103,10 @@ def run_folder(out_dir, resume: bool = False, overwrite: bool = False):
     created = [p for p in (out_dir, *out_dir.parents) if not p.exists()]  # deepest first
     try:
         with _lock(out_dir, LOCK_NAME):
-            for name in RUN_FILES:  # what an atomic write killed half-way left behind
+            for name in (*RUN_FILES, JOURNAL_NAME):  # what an atomic write killed half-way left behind
                 for tmp in out_dir.glob(f".{name}.*.tmp"):
                     tmp.unlink(missing_ok=True)
-            _settle_replaced_run(out_dir)  # a replacement killed (kill -9) before its first last.pt
+            _settle_replaced_run(out_dir)  # a replacement killed (kill -9) before its first files
             existing = [name for name in RUN_FILES if (out_dir / name).exists()]
             if existing and not resume and not overwrite:
                 raise InputError(
@@ -108,18 +124,59 @@ def run_folder(out_dir, resume: bool = False, overwrite: bool = False):
 
 
 def _settle_replaced_run(out_dir: Path) -> None:
-    """Remove the run set aside by ``--overwrite`` if the new run has a ``last.pt``, else put it back."""
-    aside = out_dir / ASIDE_NAME
-    if not aside.is_dir():
-        return
-    if (out_dir / "last.pt").is_file():
-        shutil.rmtree(aside)
-        return
-    for name in RUN_FILES:  # the new run's files without a last.pt (a kill between two renames) cannot resume
-        (out_dir / name).unlink(missing_ok=True)
-    for path in aside.iterdir():
-        os.replace(path, out_dir / path.name)
-    aside.rmdir()
+    """Finish or undo a replacement by ``--overwrite`` that stopped, as its journal says (see :class:`RunFolder`)."""
+    journal, aside = out_dir / JOURNAL_NAME, out_dir / ASIDE_NAME
+    phase = _phase(out_dir)
+    if phase is None:
+        if not aside.is_dir():
+            return
+        phase = "done" if (out_dir / "last.pt").is_file() else "new"  # set aside by a kit without the journal
+    if phase == "done":
+        shutil.rmtree(aside, ignore_errors=True)
+    else:
+        if phase == "new":
+            for name in RUN_FILES:  # the new run's first files, not all of them: it cannot resume
+                (out_dir / name).unlink(missing_ok=True)
+            _set_phase(out_dir, "aside")
+        if aside.is_dir():
+            for path in aside.iterdir():
+                os.replace(path, out_dir / path.name)
+            aside.rmdir()
+    journal.unlink(missing_ok=True)
+
+
+def _phase(out_dir: Path) -> str | None:
+    """The step the journal of an ``--overwrite`` in ``out_dir`` records; None without a journal."""
+    journal = out_dir / JOURNAL_NAME
+    if not journal.exists():
+        return None
+    try:
+        phase = json.loads(journal.read_text()).get("phase")
+    except (OSError, ValueError, AttributeError):
+        phase = None
+    if phase not in ("aside", "new", "done"):
+        raise InputError(
+            f"'{journal}' cannot be read (expected the journal of an interrupted --overwrite): "
+            f"'{out_dir / ASIDE_NAME}' may hold the replaced run; move its files back by hand"
+        )
+    return phase
+
+
+def _set_phase(out_dir: Path, phase: str) -> None:
+    write_json(out_dir / JOURNAL_NAME, {"phase": phase})
+
+
+def replacement_in_progress(folder) -> bool:
+    """True when ``folder`` is half-way through an ``--overwrite`` (the old run aside, the new one incomplete).
+
+    Its files then belong to neither run; the next ``train`` on the folder finishes or
+    undoes the replacement.
+    """
+    folder = Path(folder)
+    phase = _phase(folder)
+    if phase is None:
+        return (folder / ASIDE_NAME).is_dir() and not (folder / "last.pt").is_file()
+    return phase != "done"
 
 
 @contextlib.contextmanager
