@@ -8,6 +8,8 @@ wherever it is called.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from .cornell import CornellSample, find_cornell_samples
@@ -159,3 +161,13 @@ def make_splits(
         )
     train, val = split_samples(trainval, split, val_fraction, split_seed + 1)
     return train, val, test
+
+
+def split_digest(train, val, test) -> str:
+    """A short hash of which sample ids are in each split: runs store it, and refuse a folder whose splits changed.
+
+    Adding, removing or renaming samples reshuffles the splits; a run that did not
+    notice would score training images as test images, or resume on other images.
+    """
+    ids = "|".join(",".join(sorted(sample.id for sample in part)) for part in (train, val, test))
+    return hashlib.sha256(ids.encode()).hexdigest()[:16]

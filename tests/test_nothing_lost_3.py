@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import agn_lite.cornell as cornell_module
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
@@ -28,6 +29,7 @@ from agn_lite.models import build_model
 from agn_lite.training.runs import LOCK_NAME, RUN_FILES, run_folder
 from agn_lite.training.train import TrainConfig, train
 
+from .samples import write_sample
 from .test_bad_inputs import API_TINY, TINY, _samples, snapshot
 
 
@@ -318,3 +320,40 @@ def test_overwrite_killed_at_every_rename_keeps_the_old_run_or_the_complete_new_
                 f"rename {k} {when}, {case}: {state}" for case, state in outcomes.items() if state not in ("old", "new")
             ]
     assert not failures, "\n".join(failures)
+
+
+# --- 3. a run notices that its data folder changed --------------------------------------------------
+
+
+def _add(data: Path) -> None:
+    for i in range(4):
+        write_sample(data, f"{200 + i:04d}", [Grasp(320, 240, 0.3, 50, 25)])
+
+
+def _remove(data: Path) -> None:
+    for path in data.glob("pcd0105*"):
+        path.unlink()
+
+
+def _rename(data: Path) -> None:
+    for path in data.glob("pcd0105*"):
+        path.rename(path.with_name(path.name.replace("0105", "0199")))
+
+
+DATA_CHANGES = [("added", _add), ("removed", _remove), ("renamed", _rename)]
+
+
+@pytest.mark.parametrize("change", [c[1] for c in DATA_CHANGES], ids=[c[0] for c in DATA_CHANGES])
+def test_a_run_refuses_its_data_folder_once_its_samples_changed(tmp_path, monkeypatch, capsys, change):
+    monkeypatch.chdir(tmp_path)
+    _samples(tmp_path / "data", 12)
+    argv = ["train", "--data", "data", *TINY, "--out", "run"]
+    assert cli(capsys, *argv)[0] == 0
+    shutil.copy("run/best.pt", "older-kit.pt")  # the same run, as a kit that stored no digest wrote it
+    payload = torch.load("older-kit.pt", weights_only=True)
+    payload["config"].pop("split_digest", None)
+    torch.save(payload, "older-kit.pt")
+    change(tmp_path / "data")
+    one_error_line(*cli(capsys, "evaluate", "--checkpoint", "run/best.pt")[::2], "best.pt", "changed", "--subset all")
+    one_error_line(*cli(capsys, *argv, "--resume")[::2], "--resume", "changed")
+    assert cli(capsys, "evaluate", "--checkpoint", "older-kit.pt")[0] == 0  # older checkpoints keep working

@@ -198,8 +198,8 @@ def _evaluate_one(checkpoint, model, config, args) -> dict:
     data = args.data or (str(run_data(config, checkpoint)) if trained_on else _data_dir(None))
     same = trained_on is None or Path(data).resolve() == Path(trained_on).resolve()
     subset = args.subset or ("test" if same else "all")  # another folder has no test split of this run
-    if subset == "test":
-        samples = held_out_samples(config, data)
+    if subset == "test":  # on the run's own folder, its splits must come back as they were
+        samples = held_out_samples(config, data, checkpoint if trained_on is not None and same else None)
         if not samples:
             raise InputError(
                 f"'{checkpoint}' was trained without a test split (--test-fraction 0): "

@@ -46,7 +46,7 @@ from ..environment import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from ..errors import InputError
 from ..fit import fit
 from ..models import MODEL_NAMES, build_model, count_parameters
-from ..splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description
+from ..splits import SPLIT_KINDS, SPLIT_SETTINGS, make_splits, split_description, split_digest
 from .device import ensure_threads, resolve_device
 from .runs import RUN_FILES, changed_settings, read_last_checkpoint, repair_history, run_folder
 
@@ -159,16 +159,34 @@ def _flag(name: str) -> str:
     return name if name == "output_size" else "--" + name.replace("_", "-")
 
 
-def held_out_samples(config: dict, data) -> list:
+def held_out_samples(config: dict, data, checkpoint=None) -> list:
     """The test split of the run a checkpoint's ``config`` describes, rebuilt on ``data``.
 
     Used by ``evaluate --subset test`` and the notebooks: only the split settings matter.
     Checkpoints from before ``split_seed`` existed split with their ``seed``. The run's
-    own data folder is :func:`run_data`.
+    own data folder is :func:`run_data`. With ``checkpoint`` (its path), ``data`` is the
+    run's own folder and must give back the run's splits (:func:`check_same_splits`).
     """
     settings = {k: config[k] for k in SPLIT_SETTINGS if k in config}  # the rest: TrainConfig's defaults
     settings["split_seed"] = config.get("split_seed", config.get("seed", 0))
-    return TrainConfig(data=str(data), **settings).splits()[2]
+    splits = TrainConfig(data=str(data), **settings).splits()
+    if checkpoint is not None:
+        check_same_splits(config, splits, checkpoint, data)
+    return splits[2]
+
+
+def check_same_splits(config: dict, splits, checkpoint, data) -> None:
+    """Refuse ``data`` if its ``(train, val, test)`` splits are not the ones the run of ``config`` stored.
+
+    Checkpoints from before the digest was stored (the shipped weights among them) are not checked.
+    """
+    stored = config.get("split_digest")
+    if stored is not None and split_digest(*splits) != stored:
+        raise InputError(
+            f"'{checkpoint}': the samples in '{data}' changed since its run trained on them (added, removed or "
+            f"renamed), so its test split would hold other images, some seen in training: train again, or "
+            f"evaluate on a fixed folder with --data DIR --subset all"
+        )
 
 
 def run_data(config: dict, checkpoint) -> Path:
@@ -287,6 +305,7 @@ def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, 
         "init": None if config.init is None else os.path.abspath(config.init),
         "parameters": count_parameters(model),
         "split_description": split_description(train_samples + val_samples + test_samples, config.split),
+        "split_digest": split_digest(train_samples, val_samples, test_samples),
     }
     history = {
         "config": saved_config,
@@ -359,6 +378,11 @@ def _resume(path: Path, config: dict, model, optimiser, device):
     changed = changed_settings(old, config, keys)
     if changed:
         raise InputError(f"--resume: '{path}' was trained with different settings (" + ", ".join(changed) + ")")
+    if old.get("split_digest", config["split_digest"]) != config["split_digest"]:  # (older runs did not store it)
+        raise InputError(
+            f"--resume: the samples in '{config['data']}' changed since '{path}' started (added, removed or "
+            f"renamed), so the run would continue on other splits: restore them, or start anew with --overwrite"
+        )
     load_weights(model, payload, path)
     optimiser.load_state_dict(payload["optimizer"])
     history = json.loads(payload["history"])
