@@ -45,8 +45,9 @@ def atomic_write_all(files: dict) -> None:
     written are they renamed into place, in the order given. A full disk thus leaves
     the old files as they were, never some new and some old (``train`` relies on it:
     ``best.pt`` and ``history.json`` always agree on the best epoch). Renames need no
-    space; only a kill between two of them can split the set. A file system error is
-    an :class:`InputError` naming the file.
+    space; only a kill between two of them can split the set. A file system error (a
+    full disk included, which torch reports as a RuntimeError) is an :class:`InputError`
+    naming the file, and no temporary file is left behind.
     """
     temps = []
     try:
@@ -59,7 +60,20 @@ def atomic_write_all(files: dict) -> None:
             Path(tmp).unlink(missing_ok=True)
         if isinstance(e, OSError):
             raise InputError(f"cannot write '{path}' ({e.strerror or e})") from None
+        if _failed_torch_write(e):
+            raise InputError(f"cannot write '{path}' (the disk is full, or the file system refused a write)") from None
         raise
+
+
+def _failed_torch_write(error: BaseException) -> bool:
+    """True for the error ``torch.save`` raises when the disk takes fewer bytes than it wrote.
+
+    Its zip writer reports that as a RuntimeError ("[enforce fail at inline_container.cc] ...
+    unexpected pos", "PytorchStreamWriter failed writing file"), not as an OSError.
+    """
+    return isinstance(error, RuntimeError) and any(
+        mark in str(error) for mark in ("inline_container", "PytorchStreamWriter")
+    )
 
 
 def _write_temporary(path: Path, write) -> str:

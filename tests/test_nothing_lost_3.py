@@ -6,6 +6,7 @@ instructor page's server.
 """
 
 import dataclasses
+import errno
 import json
 import math
 import os
@@ -357,3 +358,49 @@ def test_a_run_refuses_its_data_folder_once_its_samples_changed(tmp_path, monkey
     one_error_line(*cli(capsys, "evaluate", "--checkpoint", "run/best.pt")[::2], "best.pt", "changed", "--subset all")
     one_error_line(*cli(capsys, *argv, "--resume")[::2], "--resume", "changed")
     assert cli(capsys, "evaluate", "--checkpoint", "older-kit.pt")[0] == 0  # older checkpoints keep working
+
+
+# --- 6. a full disk is one line, and leaves nothing behind --------------------------------------------
+
+
+def _disk_full(*args, **kwargs):
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def _torch_short_write(*args, **kwargs):  # what torch.save raises when the disk takes fewer bytes than written
+    raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 4416 vs 4352")
+
+
+FULL_DISKS = [  # (case, what fails, argv, what the one line names)
+    ("synth", [(Path, "write_text"), (Path, "write_bytes")], _disk_full, ["synth", "--out", "set", "--n", "2"], "set"),
+    ("train-lock", [(json, "dump")], _disk_full, ["train", "--data", "data", *TINY, "--out", "run"], "run"),
+    (
+        "train-checkpoint",
+        [(torch, "save")],
+        _torch_short_write,
+        ["train", "--data", "data", *TINY, "--out", "run"],
+        "run",
+    ),
+    (
+        "train-checkpoint-oserror",
+        [(torch, "save")],
+        _disk_full,
+        ["train", "--data", "data", *TINY, "--out", "run"],
+        "run",
+    ),
+]
+
+
+@pytest.mark.parametrize("targets,failure,argv,named", [c[1:] for c in FULL_DISKS], ids=[c[0] for c in FULL_DISKS])
+def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsys, targets, failure, argv, named):
+    monkeypatch.chdir(tmp_path)
+    _samples(tmp_path / "data", 12)
+    before = snapshot(tmp_path)
+    for owner, name in targets:
+        monkeypatch.setattr(owner, name, failure)
+    code, _, err = cli(capsys, *argv)
+    monkeypatch.undo()
+    last = err.strip().splitlines()[-1]  # (train's progress bar is on stderr too)
+    assert code == 2 and "Traceback" not in err and last.startswith("error: ") and named in last, err
+    assert "No space left" in last or "disk is full" in last
+    assert snapshot(tmp_path) == before  # no lock, no temporary file, no new empty folder

@@ -129,6 +129,10 @@ def generate_dataset(out_dir, n: int = DEFAULT_N, seed: int = 0, progress: bool 
     try:
         _write_set(tmp, n, seed, progress)
         _move_into_place(tmp, out)
+    except OSError as e:  # a full disk: one line; the partial set is removed below
+        raise InputError(
+            f"--out '{out}': cannot write the synthetic set ({e.strerror or e}); nothing was kept"
+        ) from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)  # already gone when it was renamed into place
     return [out / f"pcd{sample_id(i)}r.png" for i in range(n)]

@@ -203,8 +203,12 @@ def _lock(folder: Path, name: str):
             ) from None
         except OSError as e:
             raise InputError(f"--out '{folder}': cannot write in it ({e.strerror})") from None
-    with os.fdopen(fd, "w") as f:
-        json.dump(holder, f)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(holder, f)
+    except OSError as e:  # a full disk: an empty lock left behind would block the folder ("holder unknown")
+        path.unlink(missing_ok=True)
+        raise InputError(f"--out '{folder}': cannot write in it ({e.strerror})") from None
     try:
         yield
     finally:
