@@ -176,8 +176,9 @@ def read_checkpoint(path, map_location="cpu") -> dict:
 
     Raises :class:`InputError` for a missing, unreadable or damaged file (a zip member
     whose CRC does not match), a file of another kind, a dict without a usable
-    ``config`` or ``state_dict``, a config whose settings ``train`` would refuse, and
-    weights that are not finite (a diverged training run).
+    ``config`` or ``state_dict``, and weights that are not finite (a diverged training
+    run). The other settings of the config are checked where they are used
+    (:func:`agn_lite.training.train.check_stored_config`).
     """
     path = input_file(path, "checkpoint")
     damaged = _damaged_member(path)
@@ -195,9 +196,6 @@ def read_checkpoint(path, map_location="cpu") -> dict:
     problem = _problem(payload)
     if problem:
         raise InputError(f"'{path}' is not a checkpoint of this kit: {problem}")
-    from .training.train import check_stored_config  # here: the trainer imports this module
-
-    check_stored_config(payload["config"], path)
     if not all(torch.isfinite(v).all() for v in payload["state_dict"].values() if v.is_floating_point()):
         raise InputError(
             f"'{path}' holds non-finite weights (NaN or inf): its training diverged; "

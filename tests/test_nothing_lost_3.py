@@ -5,22 +5,34 @@ changed, checkpoints checked end to end, a full disk, crashes of the process, an
 instructor page's server.
 """
 
+import contextlib
 import dataclasses
 import errno
+import http.client
 import json
 import math
 import os
+import re
 import shutil
+import signal
+import socket
 import struct
+import subprocess
+import sys
+import time
+import urllib.parse
 import zipfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
+import tornado.web
 
 import agn_lite.cornell as cornell_module
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
+from agn_lite.commands import demo
 from agn_lite.commands.cli import main
 from agn_lite.cornell import load_depth, load_rgb
 from agn_lite.errors import InputError
@@ -157,11 +169,9 @@ def trained_config(tmp_path_factory):
 @pytest.mark.parametrize("edit,needles", [c[1:] for c in EDITED_CONFIGS], ids=[c[0] for c in EDITED_CONFIGS])
 def test_an_edited_checkpoint_config_is_refused_in_one_line(tmp_path, capsys, trained_config, edit, needles):
     save_checkpoint(tmp_path / "edited.pt", build_model("fcn"), trained_config | edit)
-    for argv in (
-        ["evaluate", "--checkpoint", tmp_path / "edited.pt"],
-        ["predict", "x.png", "--checkpoint", tmp_path / "edited.pt"],
-    ):
-        one_error_line(*cli(capsys, *argv)[::2], "edited.pt", "config", *needles)
+    data = trained_config["data"]
+    for argv in (["--checkpoint", tmp_path / "edited.pt"], ["--checkpoint", tmp_path / "edited.pt", "--data", data]):
+        one_error_line(*cli(capsys, "evaluate", *argv)[::2], "edited.pt", "config", *needles)
 
 
 def test_an_unedited_config_and_the_shipped_weights_still_load(tmp_path, capsys, trained_config):
@@ -404,3 +414,99 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsy
     assert code == 2 and "Traceback" not in err and last.startswith("error: ") and named in last, err
     assert "No space left" in last or "disk is full" in last
     assert snapshot(tmp_path) == before  # no lock, no temporary file, no new empty folder
+
+
+# --- 8. the instructor page's server: a cap on its kernels, local Hosts only, a leave that shuts down --------
+
+
+class FakePageRequest:
+    """What the page guard sees of a page load: the server's running kernels, and whether it read the XSRF token."""
+
+    def __init__(self, kernels: int):
+        self.kernel_manager = SimpleNamespace(list_kernel_ids=lambda: [f"kernel-{i}" for i in range(kernels)])
+        self.token_read = False
+
+    @property
+    def xsrf_token(self):
+        self.token_read = True  # (Tornado sets the _xsrf cookie here)
+        return b"token"
+
+
+PAGE_LOADS = [(0, 4, True), (3, 4, True), (4, 4, False), (9, 4, False), (0, 1, True), (1, 1, False)]
+
+
+@pytest.mark.parametrize("running,limit,served", PAGE_LOADS)
+def test_the_page_guard_caps_the_kernels_and_sets_the_xsrf_cookie(running, limit, served):
+    request = FakePageRequest(running)
+    guard = demo.page_guard(limit)
+    if served:
+        guard(request, notebook=None, cwd=".")
+        assert request.token_read  # the page's leave request needs the cookie
+    else:
+        with pytest.raises(tornado.web.HTTPError) as refused:
+            guard(request, notebook=None, cwd=".")
+        assert refused.value.status_code == 503 and f"--max-pages {limit}" in refused.value.reason
+
+
+def test_a_page_limit_below_1_is_refused(capsys):
+    one_error_line(*cli(capsys, "demo", "--max-pages", "0", "--no-browser")[::2], "--max-pages", "got 0")
+
+
+def test_a_just_stopped_demos_port_is_free_at_once():
+    with socket.socket() as server:  # a server that closed a connection first: the port waits in TIME_WAIT
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # (as Tornado binds)
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        port = server.getsockname()[1]
+        client = socket.create_connection(("127.0.0.1", port))
+        accepted, _ = server.accept()
+        accepted.close()  # the server's side closes first
+        time.sleep(0.1)
+        client.close()
+    assert demo.choose_port(port) == port
+
+
+def _page_request(port: int, method: str, path: str, host: str | None = None, **headers):
+    """``(status, Set-Cookie header, body)`` of one request to the demo server, with the given Host header."""
+    body = headers.pop("body", None)
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=300)
+    connection.request(method, path, body=body, headers={"Host": host or f"127.0.0.1:{port}", **headers})
+    response = connection.getresponse()
+    content = response.read()
+    connection.close()
+    return response.status, response.getheader("Set-Cookie") or "", content
+
+
+@pytest.mark.slow  # starts Voilà and one page's kernel
+def test_the_page_server_answers_local_hosts_only_caps_its_kernels_and_shuts_a_left_page_down(tmp_path, synthetic_data):
+    pytest.importorskip("voila", reason="voila is not installed (python -m pip install voila==0.5.13)")
+    port = demo.choose_port(None)
+    env = os.environ | {"AGN_LITE_QUICK": "1", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env |= {name: str(tmp_path / name) for name in ("JUPYTER_CONFIG_DIR", "JUPYTER_DATA_DIR", "JUPYTER_RUNTIME_DIR")}
+    with open(tmp_path / "demo.log", "w") as log:
+        server = subprocess.Popen(
+            [sys.executable, "-m", "agn_lite", "demo", "--no-browser", "--port", str(port), "--max-pages", "1"],
+            stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+        )  # fmt: skip
+    try:
+        for _ in range(600):  # until it listens
+            assert server.poll() is None, (tmp_path / "demo.log").read_text()
+            with contextlib.suppress(OSError):
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            time.sleep(0.2)
+        for host in ("evil.example", f"evil.example:{port}", f"127.0.0.1.evil.example:{port}"):  # DNS rebinding
+            assert _page_request(port, "GET", "/", host)[0] == 403
+        status, cookie, page = _page_request(port, "GET", "/")  # the one page allowed: no kernel started above
+        assert status == 200 and "_xsrf=" in cookie
+        assert _page_request(port, "GET", "/", f"localhost:{port}")[0] == 503  # a second page: over the cap
+        kernel = re.search(rb'"kernelId": "([0-9a-f-]+)"', page).group(1).decode()
+        xsrf = re.search(r"_xsrf=([^;]+)", cookie).group(1)
+        leave = f"/voila/api/shutdown/{kernel}"  # what the page sends when its tab is closed or reloaded
+        assert _page_request(port, "POST", leave, body="")[0] == 403  # without the cookie: refused, as before
+        form = {"Cookie": f"_xsrf={xsrf}", "Content-Type": "application/x-www-form-urlencoded"}
+        assert _page_request(port, "POST", leave, body=urllib.parse.urlencode({"_xsrf": xsrf}), **form)[0] == 204
+        assert _page_request(port, "GET", "/")[0] == 200  # its kernel gone, a new page opens
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)  # Voilà shuts its kernels down on SIGTERM
+        server.wait(timeout=30)

@@ -45,6 +45,7 @@ from ..training.train import (
     PAPER_LR,
     TrainConfig,
     check_init,
+    check_stored_config,
     held_out_samples,
     run_data,
     train,
@@ -191,6 +192,7 @@ def _images_digest(samples) -> str:
 
 def _evaluate_one(checkpoint, model, config, args) -> dict:
     """Evaluate one loaded checkpoint as ``evaluate`` was asked to; return its summary dict."""
+    check_stored_config(config, checkpoint)  # before its data, split and output size are used
     trained_on = config.get("data")  # None in checkpoints that do not record it
     if trained_on is not None:
         trained_on = str(stored_data_dir(trained_on))  # the same folder from any working folder
@@ -348,7 +350,8 @@ def _demo(args):
     """Serve the instructor page with Voila (see agn_lite/commands/demo.py)."""
     from .demo import serve
 
-    serve(port=args.port, open_browser=not args.no_browser)
+    limit = {} if args.max_pages is None else {"max_pages": args.max_pages}
+    serve(port=args.port, open_browser=not args.no_browser, **limit)
 
 
 def _text(value: str) -> str:
@@ -479,6 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the instructor page (Voila, this machine): a photo upload and the explorers")
     p.add_argument("--port", type=int, help="default 8866, or a free port when 8866 is taken")
     p.add_argument("--no-browser", action="store_true", help="only print the page's address (tests, headless)")
+    p.add_argument("--max-pages", type=int, help="most pages open at once, a kernel each (default: sized to a laptop)")
     p.set_defaults(run=_demo)
     return parser
 

@@ -29,6 +29,7 @@ import cv2
 import ipywidgets as widgets
 import matplotlib
 import numpy as np
+import tornado.web
 from jupyter_client.asynchronous import AsyncKernelClient
 from jupyter_client.channels import AsyncZMQSocketChannel
 from traitlets import Type
@@ -63,9 +64,12 @@ DEFAULT_PORT = 8866  # Voilà's usual port
 #: 10 MiB by default (the page would just stop answering). With this limit, every file up to
 #: it reaches the checks of agn_lite.commands.upload and gets a clear message, including one over MAX_BYTES.
 WEBSOCKET_LIMIT = 256 * 2**20
-#: Every page load starts a kernel (about 600 MB), and Voilà keeps it after its tab is closed: shut those
-#: down after this many idle seconds. A kernel with its page still open is never shut down.
+#: Every page load starts a kernel (its memory: the README), shut down when its tab is closed or reloaded
+#: (the page's leave request). A tab whose leave request never came (a crashed browser) has its kernel shut
+#: down after this many idle seconds; a kernel with its page still open never is.
 CLOSED_PAGE_TIMEOUT = 600
+#: The most pages (kernels) open at once, by default: what a laptop's memory holds beside the rest (``--max-pages``).
+MAX_PAGES = 4
 ERROR_COLOUR = "#d62728"
 
 # --- the networks on a photo -------------------------------------------------------------
@@ -358,11 +362,16 @@ def require_voila():
 
 
 def choose_port(port: int | None = None) -> int:
-    """``port`` if it is free on this machine (else an InputError); without one 8866, or any free port."""
+    """``port`` if it is free on this machine (else an InputError); without one 8866, or any free port.
+
+    Probed as the server binds it (with ``SO_REUSEADDR``, as Tornado does), so the port of a
+    demo just stopped, whose closed connections the system still remembers, is free at once.
+    """
     if port is not None:
         checks.count(port, "--port", minimum=1, maximum=65535)
     for candidate in [port] if port is not None else [DEFAULT_PORT, 0]:  # 0: the system picks a free one
         with socket.socket() as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             try:
                 s.bind(("127.0.0.1", candidate))
             except OSError:
@@ -405,19 +414,50 @@ class PatientKernelClient(AsyncKernelClient):
     iopub_channel_class = Type(PatientChannel)
 
 
-def serve(port: int | None = None, open_browser: bool = True) -> None:
+def page_guard(max_pages: int):
+    """Voilà's prelaunch hook, run on each page load before its kernel starts (see :func:`serve`).
+
+    It refuses the load (HTTP 503, saying why) once ``max_pages`` kernels run, and sets
+    the page's ``_xsrf`` cookie: Voilà sends the page before anything else sets it, and the
+    page's leave request (which shuts its kernel down) is refused without it.
+    """
+
+    def guard(request, notebook, cwd):
+        running = len(request.kernel_manager.list_kernel_ids())
+        if running >= max_pages:
+            raise tornado.web.HTTPError(
+                503,
+                reason=f"The instructor page is open in {running} tab{'s' if running != 1 else ''}, the most this "
+                f"server allows (demo --max-pages {max_pages}): close one, then reload this one",
+            )
+        request.xsrf_token  # noqa: B018 -- reading it sets the cookie, while the response's headers are still open
+
+    return guard
+
+
+def serve(port: int | None = None, open_browser: bool = True, max_pages: int = MAX_PAGES) -> None:
     """Serve the instructor page with Voilà at ``http://127.0.0.1:PORT/`` until Ctrl+C.
 
     The data set is made ready first (generated on this machine's first start, about a
-    minute, with a progress bar here), so the page itself opens in seconds.
+    minute, with a progress bar here), so the page itself opens in seconds. At most
+    ``max_pages`` pages are open at once (a kernel each); a request whose ``Host`` is not
+    this machine's (``localhost`` or a loopback address) is refused, so a web page on the
+    internet cannot reach the server through DNS rebinding.
     """
+    max_pages = checks.count(max_pages, "--max-pages")
     voila = require_voila()
     port = choose_port(port)
     print("checking the data set (on this machine's first start it is generated: about 1 minute)", flush=True)
     print(f"data: {ensure_dataset()}", flush=True)
     print(f"instructor page: http://127.0.0.1:{port}/  (Ctrl+C stops it)", flush=True)
     config = Config()
-    config.Voila.tornado_settings = {"websocket_max_message_size": WEBSOCKET_LIMIT}
+    config.Voila.tornado_settings = {
+        "websocket_max_message_size": WEBSOCKET_LIMIT,
+        # Voilà turns Jupyter's Host check off; on again, every handler answers only a local Host with 403 otherwise
+        "allow_remote_access": False,
+        "local_hostnames": ["localhost"],
+    }
+    config.VoilaConfiguration.prelaunch_hook = page_guard(max_pages)
     config.MappingKernelManager.cull_idle_timeout = CLOSED_PAGE_TIMEOUT
     config.MappingKernelManager.cull_interval = 60
     config.AsyncKernelManager.client_class = f"{__name__}.PatientKernelClient"

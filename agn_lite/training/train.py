@@ -139,8 +139,9 @@ class TrainConfig:
 def check_stored_config(config: dict, path) -> None:
     """Refuse the config stored in checkpoint ``path`` if ``train`` would refuse one of its settings.
 
-    A hand-edited or damaged config (``output_size: "224"``, ``fold`` 7 of 5, ``data: ""``)
-    would otherwise give a traceback, or score other images than the run's. Settings a
+    Called where a stored config is used beyond its model and input (``evaluate``, the
+    test split, ``--resume``): a hand-edited config (``output_size: "224"``, ``fold`` 7 of
+    5, ``data: ""``) would otherwise give a traceback, or score other images. Settings a
     checkpoint does not store take their defaults (older kits stored fewer); ``init`` is
     not checked (the file it started from need not exist here).
     """
@@ -167,6 +168,7 @@ def held_out_samples(config: dict, data, checkpoint=None) -> list:
     own data folder is :func:`run_data`. With ``checkpoint`` (its path), ``data`` is the
     run's own folder and must give back the run's splits (:func:`check_same_splits`).
     """
+    check_stored_config(config, checkpoint or "the checkpoint")
     settings = {k: config[k] for k in SPLIT_SETTINGS if k in config}  # the rest: TrainConfig's defaults
     settings["split_seed"] = config.get("split_seed", config.get("seed", 0))
     splits = TrainConfig(data=str(data), **settings).splits()
@@ -372,6 +374,7 @@ def _resume(path: Path, config: dict, model, optimiser, device):
     if not path.is_file():
         raise InputError(f"--resume: no '{path}' to resume from (start without --resume)")
     payload = read_last_checkpoint(path, map_location=device)
+    check_stored_config(payload["config"], path)
     old = {"select": "validation"} | payload["config"]  # runs from before select existed chose on validation
     # A constant learning rate lets a finished run be extended; a cosine schedule depends on the total.
     keys = RESUME_KEYS + (("epochs",) if config.get("schedule") == "cosine" else ())
