@@ -12,8 +12,7 @@ if sys.argv[1:] == ["doctor"]:
     # OpenCV, torch): it must work, and say what is missing, when those cannot be imported.
     from .commands.doctor import doctor
 
-    doctor()
-    sys.exit(0)
+    sys.exit(0 if doctor() else 1)
 
 try:
     from .commands.cli import main

@@ -78,6 +78,8 @@ def input_file(path, what: str) -> Path:
     path = _as_path(path, what)
     if path.is_dir():
         raise InputError(f"{what} '{path}' is a folder, not a file")
+    if path.exists() and not path.is_file():  # reading a named pipe would wait for a writer forever
+        raise InputError(f"{what} '{path}' is not a regular file (a pipe, socket or device): expected a file")
     if not path.is_file():
         raise InputError(f"{what} not found: '{path}'")
     return path

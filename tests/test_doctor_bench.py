@@ -113,7 +113,7 @@ def test_doctor_runs_without_cv2_and_torch_and_says_they_are_missing(tmp_path):
         )
 
     doctor = run("doctor")
-    assert doctor.returncode == 0 and "Traceback" not in doctor.stderr, doctor.stderr
+    assert doctor.returncode == 1 and "Traceback" not in doctor.stderr, doctor.stderr  # 1: problems found
     assert "PROBLEM: cannot import cv2" in doctor.stdout and "opencv-python-headless" in doctor.stdout
     assert "PROBLEM: cannot import torch" in doctor.stdout and "cannot import numpy" not in doctor.stdout
     other = run("bench")  # any other command: one line that points at doctor

@@ -510,3 +510,40 @@ def test_the_page_server_answers_local_hosts_only_caps_its_kernels_and_shuts_a_l
     finally:
         os.killpg(server.pid, signal.SIGTERM)  # Voilà shuts its kernels down on SIGTERM
         server.wait(timeout=30)
+
+
+# --- the issue's minor list -------------------------------------------------------------------------------
+
+
+class ClosedPipe:
+    """Standard output whose reader has gone (``evaluate --json | head -c 300``)."""
+
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def flush(self):
+        pass
+
+
+def test_output_into_a_closed_pipe_ends_quietly(tmp_path, monkeypatch, capsys):
+    _samples(tmp_path / "data", 1)
+    save_checkpoint(tmp_path / "fcn.pt", build_model("fcn"), {"model": "fcn", "input": "rgb"})
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    code = main(
+        ["predict", str(tmp_path / "data" / "pcd0100r.png"), "--checkpoint", str(tmp_path / "fcn.pt"), "--json"]
+    )
+    assert code == 1 and capsys.readouterr().err == ""  # no traceback
+
+
+MINOR_MISTAKES = [  # (case, argv after the folder is made, what the one line says)
+    ("bench-runs-huge", ["bench", "--runs", "1000000000"], ["--runs", "from 1 to", "1000000000"]),
+    ("fifo-as-image", ["predict", "pipe.png"], ["pipe.png", "not a regular file"]),
+    ("fifo-as-checkpoint", ["predict", "x.png", "--checkpoint", "pipe.png"], ["pipe.png", "not a regular file"]),
+]
+
+
+@pytest.mark.parametrize("argv,needles", [c[1:] for c in MINOR_MISTAKES], ids=[c[0] for c in MINOR_MISTAKES])
+def test_minor_mistakes_are_one_line(tmp_path, monkeypatch, capsys, argv, needles):
+    monkeypatch.chdir(tmp_path)
+    os.mkfifo("pipe.png")  # reading it would wait for a writer forever
+    one_error_line(*cli(capsys, *argv)[::2], *needles)

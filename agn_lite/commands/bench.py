@@ -160,6 +160,11 @@ def _time_model(model, rgb, device: str, runs: int, warmup: int, sync) -> dict:
     )
 
 
+#: The most repetitions ``bench --runs`` accepts: a median settles long before, and a typo (an extra few zeros)
+#: would otherwise hold the machine for days.
+MAX_RUNS = 10_000
+
+
 def benchmark(device: str = "auto", runs: int = 200, warmup: int = 20, models=MODEL_NAMES) -> dict:
     """Time every model; return ``{"device", "models": {name: {params, *_ms, warning}}, "warning", ...}``."""
     device = resolve_device(device)

@@ -9,10 +9,12 @@ each, too.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import hashlib
 import json
 import math
+import os
 import sys
 import typing
 import warnings
@@ -50,7 +52,7 @@ from ..training.train import (
     run_data,
     train,
 )
-from .bench import benchmark, format_benchmark, format_training_speed, training_speed
+from .bench import MAX_RUNS, benchmark, format_benchmark, format_training_speed, training_speed
 from .doctor import doctor
 from .reproduce import reproduce
 
@@ -324,7 +326,7 @@ def _scaled(grasp: Grasp, factor: float) -> Grasp:
 def _bench(args):
     if args.runs is None:
         args.runs = 100 if args.train else 200
-    checks.count(args.runs, "--runs")
+    checks.count(args.runs, "--runs", maximum=MAX_RUNS)
     resolve_device(args.device)
     if args.train:
         result = training_speed(device=args.device, steps=args.runs)
@@ -342,8 +344,8 @@ def _reproduce(args):
     print(f"report written to {report}")
 
 
-def _doctor(args):
-    doctor()
+def _doctor(args) -> int:
+    return 0 if doctor() else 1  # a problem found: a script (or CI) can tell
 
 
 def _demo(args):
@@ -498,7 +500,11 @@ def main(argv=None) -> int:
         try:
             args = build_parser().parse_args(argv)
             use_threads()  # the kit's CPU thread policy (training/device.py), for every command
-            args.run(args)
+            return args.run(args) or 0
+        except BrokenPipeError:  # the reader of the output left early (evaluate --json | head): nothing to say
+            with contextlib.suppress(AttributeError, OSError, ValueError):  # nor for Python to flush at exit
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 1
         except InputError as e:
             print(f"error: {e}".replace("\n", " "), file=sys.stderr)
             return 2
@@ -507,4 +513,3 @@ def main(argv=None) -> int:
                 "\ninterrupted (checkpoints written so far are complete; 'train --resume' continues)", file=sys.stderr
             )
             return 130
-    return 0
