@@ -547,3 +547,17 @@ def test_minor_mistakes_are_one_line(tmp_path, monkeypatch, capsys, argv, needle
     monkeypatch.chdir(tmp_path)
     os.mkfifo("pipe.png")  # reading it would wait for a writer forever
     one_error_line(*cli(capsys, *argv)[::2], *needles)
+
+
+def test_evaluate_never_pools_runs_trained_on_different_data(tmp_path, capsys):
+    data = _samples(tmp_path / "data", 6)
+    runs = []
+    for seed, trained_on in ((0, "real"), (1, "real"), (2, "synthetic"), (3, "synthetic")):
+        torch.manual_seed(seed)
+        runs.append(tmp_path / f"{trained_on}{seed}.pt")
+        save_checkpoint(
+            runs[-1], build_model("fcn"), {"model": "fcn", "input": "rgb", "data": str(tmp_path / trained_on)}
+        )
+    code, text, err = cli(capsys, "evaluate", "--checkpoint", *runs, "--data", data, "--subset", "all", "--json")
+    groups = json.loads(text)["over_runs"]
+    assert code == 0 and [(Path(g["trained_on"]).name, g["n"]) for g in groups] == [("real", 2), ("synthetic", 2)], err

@@ -43,26 +43,29 @@ def summarise_runs(results: list[dict]) -> dict:
 
 
 def summarise_by_kind(summaries: list[dict]) -> list[dict]:
-    """One summary per model kind and input, in order of first appearance (``evaluate`` with several checkpoints).
+    """One summary per model kind, input and training data, in order of first appearance (``evaluate``).
 
-    Pooling an AGN with an FCN, or RGB with RGB-D runs, would make a spread out of
-    different methods. Each of ``summaries`` needs ``kind``, ``input``, ``checkpoint``,
-    ``images`` (what it was scored on) and ``accuracy``. A group of one run gets no spread
-    (``accuracy`` None); ``same_images`` says whether its runs were scored on the same images.
+    Pooling an AGN with an FCN, RGB with RGB-D runs, or runs trained on real photos with
+    runs trained on the synthetic set would make a spread out of different methods. Each
+    of ``summaries`` needs ``kind``, ``input``, ``checkpoint``, ``images`` (what it was
+    scored on), ``accuracy`` and ``trained_on`` (its training data folder, or None when
+    not recorded). A group of one run gets no spread (``accuracy`` None); ``same_images``
+    says whether its runs were scored on the same images.
     """
     groups: dict[tuple, list] = {}
     for summary in summaries:
-        groups.setdefault((summary["kind"], summary["input"]), []).append(summary)
+        groups.setdefault((summary["kind"], summary["input"], summary.get("trained_on")), []).append(summary)
     return [
         {
             "kind": kind,
             "input": input,
+            "trained_on": trained_on,
             "n": len(runs),
             "checkpoints": [r["checkpoint"] for r in runs],
             "same_images": len({r["images"] for r in runs}) == 1,
             "accuracy": summarise_runs(runs) if len(runs) > 1 else None,
         }
-        for (kind, input), runs in groups.items()
+        for (kind, input, trained_on), runs in groups.items()
     ]
 
 

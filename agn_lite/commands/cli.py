@@ -154,8 +154,11 @@ def _evaluate(args):
         print(f"  point metric (centre within 20 px): {100 * summary['point_accuracy']:.1f}%")
     if args.crop == "gt_centre":
         print("(gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
+    kinds = [(group["kind"], group["input"]) for group in groups or ()]
     for group in groups or ():
         what = f"{group['kind']} ({group['input']})"
+        if kinds.count((group["kind"], group["input"])) > 1:  # the same kind trained on other data: say which
+            what += f" trained on {group['trained_on']}"
         if group["accuracy"] is None:  # one run is not a spread
             print(f"{what}: 1 checkpoint, no spread (give several runs of the same model and input for one)")
             continue
