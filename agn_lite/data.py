@@ -31,11 +31,13 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import shapely.geometry
 import torch
 
 from .cornell import CornellSample, load_images
 from .errors import InputError
 from .grasp import GraspRectangle, describe_dropped, load_cornell_rectangles
+from .images import HEADER_BYTES, image_size
 from .maps import draw_maps, encode
 
 INPUT_CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}  # input mode -> channels of the network input
@@ -172,7 +174,8 @@ class GraspDataset(torch.utils.data.Dataset):
     * ``rectangles``: float32 tensor K x 4 x 2, the positive rectangles in crop pixels.
 
     Label files are read once, here. Unusable rectangles are dropped (see
-    :func:`~agn_lite.grasp.load_cornell_rectangles`; ``self.dropped`` maps each label
+    :func:`~agn_lite.grasp.load_cornell_rectangles`, and those with no part inside their
+    image, :func:`_inside_image`; ``self.dropped`` maps each label
     file that lost some to the reasons) and samples left without a positive are skipped
     (``self.skipped``, the count); one warning names the files, unless ``warn=False``
     (see :func:`check_datasets`). With ``cache=True`` decoded images are kept in memory
@@ -214,6 +217,7 @@ class GraspDataset(torch.utils.data.Dataset):
                     f" is missing (RGB-only data: use input='rgb')"
                 )
             rects, dropped = load_cornell_rectangles(sample.positives, return_dropped=True)
+            rects = _inside_image(rects, sample.rgb, dropped)
             if dropped:
                 self.dropped[sample.positives.name] = dropped
             if not rects:
@@ -306,6 +310,32 @@ class GraspDataset(torch.utils.data.Dataset):
         """Stack inputs and targets; keep the per-image rectangle tensors in a list."""
         inputs, targets, rects = zip(*batch)
         return torch.stack(inputs), torch.stack(targets), list(rects)
+
+
+#: The reason :func:`_inside_image` gives for the rectangles it drops.
+OUTSIDE = "no part inside the image"
+
+
+def _inside_image(rectangles: list, rgb_path, dropped: Counter) -> list:
+    """The ``rectangles`` that overlap the image ``rgb_path``; the others are counted in ``dropped``.
+
+    A rectangle entirely outside the image (a label of another image, or mistyped
+    coordinates) marks no pixel of the targets, yet would centre gt_centre crops off the
+    image and count in the metric. The size comes from the file's header (nothing is
+    decoded); a file without a readable header is refused when its image is read.
+    """
+    try:
+        with open(rgb_path, "rb") as f:
+            size = image_size(f.read(HEADER_BYTES))
+    except OSError:
+        size = None
+    if size is None:
+        return rectangles
+    image = shapely.geometry.box(0, 0, *size)
+    inside = [r for r in rectangles if shapely.geometry.Polygon(r.corners).intersects(image)]
+    if len(inside) < len(rectangles):
+        dropped[OUTSIDE] += len(rectangles) - len(inside)
+    return inside
 
 
 def _files(names: list[str]) -> str:

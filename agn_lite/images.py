@@ -31,6 +31,9 @@ NETWORK_SIDE = 640
 #: NETWORK_SIDE (a 1 x 5000 strip would become 1 x 640: nothing to find a grasp in).
 MAX_ASPECT = NETWORK_SIDE / MIN_SIDE
 
+#: Enough of a file's first bytes to hold its header, in the files the kit writes and Cornell's (JPEG metadata
+#: can push a JPEG's size further: :func:`image_size` then finds none).
+HEADER_BYTES = 65536
 #: The most bytes an image may take once decoded: a 50-megapixel 8-bit RGBA image, or a float32 depth image.
 MAX_DECODED_BYTES = 4 * MAX_PIXELS
 

@@ -34,9 +34,10 @@ import agn_lite.cornell as cornell_module
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
 from agn_lite.commands import demo
 from agn_lite.commands.cli import main
-from agn_lite.cornell import load_depth, load_rgb
+from agn_lite.cornell import find_cornell_samples, load_depth, load_rgb
+from agn_lite.data import GraspDataset
 from agn_lite.errors import InputError
-from agn_lite.grasp import Grasp
+from agn_lite.grasp import Grasp, save_cornell_rectangles
 from agn_lite.lessons.examples import augmented_crop
 from agn_lite.models import build_model
 from agn_lite.training.runs import LOCK_NAME, RUN_FILES, run_folder
@@ -561,3 +562,21 @@ def test_evaluate_never_pools_runs_trained_on_different_data(tmp_path, capsys):
     code, text, err = cli(capsys, "evaluate", "--checkpoint", *runs, "--data", data, "--subset", "all", "--json")
     groups = json.loads(text)["over_runs"]
     assert code == 0 and [(Path(g["trained_on"]).name, g["n"]) for g in groups] == [("real", 2), ("synthetic", 2)], err
+
+
+def test_labels_entirely_outside_the_image_are_dropped_and_said(tmp_path):
+    write_sample(tmp_path, "0100", [Grasp(320, 240, 0.3, 50, 25)])
+    write_sample(tmp_path, "0101", [Grasp(320, 240, 0.3, 50, 25)])
+    write_sample(tmp_path, "0102", [Grasp(320, 240, 0.3, 50, 25)])
+    outside = [Grasp(2000, 240, 0.3, 50, 25), Grasp(320, -500, 1.0, 50, 25), Grasp(-40, -40, 0.8, 40, 20)]
+    save_cornell_rectangles(
+        tmp_path / "pcd0101cpos.txt",
+        [Grasp(320, 240, 0.3, 50, 25).to_rectangle()] + [g.to_rectangle() for g in outside],
+    )
+    save_cornell_rectangles(tmp_path / "pcd0102cpos.txt", [g.to_rectangle() for g in outside])
+    edge = Grasp(-10, 240, 0.0, 50, 25).to_rectangle()  # partly inside: kept
+    save_cornell_rectangles(tmp_path / "pcd0100cpos.txt", [edge])
+    with pytest.warns(UserWarning, match="dropped 6 rectangle.* no part inside the image.*skipped 1 sample.*pcd0102"):
+        dataset = GraspDataset(find_cornell_samples(tmp_path), 224, "rgb", "gt_centre")
+    assert [s.id for s in dataset.samples] == ["0100", "0101"]
+    assert [len(r) for r in dataset.rectangles] == [1, 1]
