@@ -31,6 +31,7 @@ import torch
 import tornado.web
 
 import agn_lite.cornell as cornell_module
+import agn_lite.workers as workers
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
 from agn_lite.commands import demo
 from agn_lite.commands.cli import main
@@ -580,3 +581,22 @@ def test_labels_entirely_outside_the_image_are_dropped_and_said(tmp_path):
         dataset = GraspDataset(find_cornell_samples(tmp_path), 224, "rgb", "gt_centre")
     assert [s.id for s in dataset.samples] == ["0100", "0101"]
     assert [len(r) for r in dataset.rectangles] == [1, 1]
+
+
+@pytest.mark.parametrize("in_job", [True, False], ids=["inside-a-job", "between-jobs"])
+def test_ctrl_c_in_a_worker_prints_no_traceback(monkeypatch, in_job):
+    """A worker's Ctrl+C: inside a job, a KeyboardInterrupt (the job cleans up, the parent gets it as the result);
+    between jobs (waiting, importing), an exit with the signal's status, before any traceback is printed."""
+    exits = []
+    monkeypatch.setattr(workers.os, "_exit", exits.append)
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        workers.quiet_interrupts()
+        if in_job:
+            with pytest.raises(KeyboardInterrupt), workers.job():
+                signal.raise_signal(signal.SIGINT)
+        else:
+            signal.raise_signal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert exits == ([] if in_job else [130])

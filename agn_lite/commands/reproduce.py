@@ -51,7 +51,7 @@ from ..synthetic import ensure_dataset
 from ..training.device import resolve_device, use_threads
 from ..training.runs import changed_settings
 from ..training.train import RESUME_KEYS, TrainConfig, train
-from ..workers import exit_with_parent
+from ..workers import exit_with_parent, job, start_worker
 from .bench import benchmark, training_speed
 from .report import LABELS, markdown_report
 
@@ -122,15 +122,16 @@ def _train_job(config: TrainConfig, run_dir: str, device: str, state: str, threa
         use_threads(threads)
     name = Path(run_dir).name
     on_epoch = (lambda record: events.put(name)) if events is not None else None
-    train(
-        config,
-        run_dir,
-        device=device,
-        resume=state == "resume",
-        overwrite=state == "new",
-        progress=False,
-        on_epoch=on_epoch,
-    )
+    with job():  # Ctrl+C interrupts the run, its clean-up included (in a worker: see workers.quiet_interrupts)
+        train(
+            config,
+            run_dir,
+            device=device,
+            resume=state == "resume",
+            overwrite=state == "new",
+            progress=False,
+            on_epoch=on_epoch,
+        )
     return name
 
 
@@ -163,7 +164,7 @@ def _train_all(jobs: dict, out_dir: Path, device: str) -> None:
     manager = multiprocessing.managers.SyncManager(ctx=context)
     manager.start(exit_with_parent, (os.getpid(),))  # the manager, too, goes when this process does
     pool = concurrent.futures.ProcessPoolExecutor(
-        workers, mp_context=context, initializer=exit_with_parent, initargs=(os.getpid(),)
+        workers, mp_context=context, initializer=start_worker, initargs=(os.getpid(),)
     )
     try:
         with manager, pool:

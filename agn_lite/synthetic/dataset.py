@@ -36,7 +36,7 @@ from .. import checks
 from ..environment import DATA_ENV_VAR, default_data_dir
 from ..errors import InputError
 from ..grasp import cornell_rectangles_bytes
-from ..workers import exit_with_parent
+from ..workers import exit_with_parent, quiet_interrupts
 from .scene import Scene, render_scene
 
 #: Images in the default set: about 135 objects (its size on disk and time on first use: README).
@@ -184,9 +184,11 @@ def _worker_pool(n: int):
 
 
 def _start_worker(parent: int) -> None:
-    """In a worker: one OpenCV thread (the pool already has a process per core); end with ``parent``."""
+    """In a worker: one OpenCV thread (the pool already has a process per core); end with ``parent``;
+    a Ctrl+C ends it without a traceback (this process reports it)."""
     cv2.setNumThreads(1)
     exit_with_parent(parent)
+    quiet_interrupts()
 
 
 def _draw_sample(index: int, seed: int) -> tuple[str, str, dict[str, bytes]]:
