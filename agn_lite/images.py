@@ -27,6 +27,9 @@ MIN_SIDE = 32  # below this the networks' feature maps are a few pixels: no gras
 #: Images are shrunk to this longest side before the networks see them: a 12-megapixel
 #: phone photo would take seconds on a laptop CPU, and the nets were trained on 640 x 480.
 NETWORK_SIDE = 640
+#: The largest crop the lessons make (``augmented_crop``, ``maps_explorer``): beyond a Cornell image's size a
+#: crop only adds replicated edges, and a typo (size=100000) would ask for tens of gigabytes.
+MAX_CROP_SIDE = 1024
 #: The most elongated image accepted: one that keeps MIN_SIDE px a side once shrunk to
 #: NETWORK_SIDE (a 1 x 5000 strip would become 1 x 640: nothing to find a grasp in).
 MAX_ASPECT = NETWORK_SIDE / MIN_SIDE

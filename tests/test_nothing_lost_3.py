@@ -39,7 +39,8 @@ from agn_lite.cornell import find_cornell_samples, load_depth, load_rgb
 from agn_lite.data import GraspDataset
 from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp, save_cornell_rectangles
-from agn_lite.lessons.examples import augmented_crop
+from agn_lite.lessons.examples import augmented_crop, explain, held_out_dataset
+from agn_lite.lessons.explorers import maps_explorer
 from agn_lite.models import build_model
 from agn_lite.training.runs import LOCK_NAME, RUN_FILES, run_folder
 from agn_lite.training.train import TrainConfig, train
@@ -600,3 +601,25 @@ def test_ctrl_c_in_a_worker_prints_no_traceback(monkeypatch, in_job):
     finally:
         signal.signal(signal.SIGINT, previous)
     assert exits == ([] if in_job else [130])
+
+
+LESSON_MISTAKES = [  # (case, the call, the argument the one line names)
+    ("explain-jaccard-nan", lambda img, rects: explain([], rects, jaccard=math.nan), "explain: jaccard"),
+    ("explain-jaccard-2", lambda img, rects: explain([], rects, jaccard=2), "explain: jaccard"),
+    ("explain-angle-negative", lambda img, rects: explain([], rects, angle_tol_deg=-1), "explain: angle_tol_deg"),
+    ("limit-negative", lambda img, rects: held_out_dataset({}, limit=-1), "held_out_dataset: limit"),
+    ("crop-size-huge", lambda img, rects: augmented_crop(img, rects, size=100000), "augmented_crop: size"),
+    ("explorer-size-huge", lambda img, rects: maps_explorer(img, rects, size=100000), "maps_explorer: size"),
+    (
+        "explorer-centre-nan",
+        lambda img, rects: maps_explorer(img, rects, centre=(math.nan, 0)),
+        "maps_explorer: centre",
+    ),
+]
+
+
+@pytest.mark.parametrize("call,argument", [c[1:] for c in LESSON_MISTAKES], ids=[c[0] for c in LESSON_MISTAKES])
+def test_lesson_functions_name_a_bad_argument(call, argument):
+    image = np.full((480, 640, 3), 90, np.uint8)
+    with pytest.raises(InputError, match=argument):
+        call(image, [Grasp(320, 240, 0.3, 50, 25).to_rectangle()])

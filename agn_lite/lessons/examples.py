@@ -34,6 +34,7 @@ from ..checkpoint import load_history, load_model, shipped_results
 from ..data import GraspDataset, crop_transform, warp_crop
 from ..evaluate import evaluate_model
 from ..grasp import GraspRectangle, as_rectangle
+from ..images import MAX_CROP_SIDE
 from ..inference import grasps_from_output, predict_maps
 from ..metrics import ANGLE_TOLERANCE_DEG, best_iou, match_table
 from ..models import switch_gates
@@ -52,6 +53,8 @@ def held_out_dataset(config: dict, crop: str = "gt_centre", data=None, limit=Non
     of the split's first ``limit`` images when ``limit`` is given (quick mode).
     Notebooks 03-05.
     """
+    if limit is not None:
+        checks.count(limit, "held_out_dataset: limit")
     test = held_out_samples(config, data or ensure_dataset(progress=False))[:limit]
     return GraspDataset(test, config.get("output_size", 224), config.get("input", "rgb"), crop)
 
@@ -81,6 +84,7 @@ def augmented_crop(
     checks.image(image, "augmented_crop: image")
     checks.not_empty(rectangles, "augmented_crop: rectangles", "grasp rectangles")
     rectangles = [as_rectangle(r) for r in rectangles]
+    checks.count(size, "augmented_crop: size", maximum=MAX_CROP_SIDE)
     checks.finite(rotation_deg, "augmented_crop: rotation_deg")
     checks.positive(zoom, "augmented_crop: zoom")
     if centre is None:
@@ -201,6 +205,8 @@ def explain(
     enough, but none within the tolerance), the reason says how far off that label's
     angle is (from :func:`agn_lite.metrics.match_table`). Notebook 05.
     """
+    checks.between(jaccard, "explain: jaccard", 0, 1)
+    checks.between(angle_tol_deg, "explain: angle_tol_deg", 0, 90, inclusive=True)
     if not grasps:
         return False, 0.0, "no grasp found"
     best = best_iou(grasps, truths, angle_tol_deg)

@@ -48,6 +48,7 @@ from IPython.display import HTML, display
 from .. import checks
 from ..analysis.alpha import GATES, alpha_inside_outside, attention_maps
 from ..grasp import Grasp, GraspRectangle
+from ..images import MAX_CROP_SIDE
 from ..maps import decode, detect_grasps, draw_maps
 from ..metrics import match_table, point_correct
 from . import figures
@@ -238,6 +239,9 @@ def maps_explorer(image: np.ndarray, rectangles, size: int = 224, centre=None) -
     """
     checks.image(image, "maps_explorer: image")
     checks.not_empty(rectangles, "maps_explorer: rectangles", "grasp rectangles")
+    checks.count(size, "maps_explorer: size", maximum=MAX_CROP_SIDE)
+    if centre is not None:
+        centre = checks.point(centre, "maps_explorer: centre")
     return MapsExplorer(image, rectangles, size, centre)
 
 
