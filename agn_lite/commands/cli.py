@@ -132,8 +132,8 @@ def _evaluate(args):
         checks.input_file(checkpoint, "checkpoint")
         if replacement_in_progress(Path(checkpoint).parent):  # its files are of neither run
             raise InputError(
-                f"'{checkpoint}' is in a run folder half-way through an interrupted --overwrite: "
-                f"run 'train' on that folder again (with --resume or --overwrite), which first puts the old run back"
+                f"'{checkpoint}' is in a run folder half-way through an --overwrite (killed, or still in its first "
+                f"epoch): once no train runs on it, run 'train' on it again, which first puts the old run back"
             )
     _refuse_repeats(args.checkpoint, [Path(c).resolve() for c in args.checkpoint], "is the same file as")
     loaded = [load_model(checkpoint, map_location=device) for checkpoint in args.checkpoint]
