@@ -623,3 +623,18 @@ def test_lesson_functions_name_a_bad_argument(call, argument):
     image = np.full((480, 640, 3), 90, np.uint8)
     with pytest.raises(InputError, match=argument):
         call(image, [Grasp(320, 240, 0.3, 50, 25).to_rectangle()])
+
+
+RESUME_EDITS = [c for c in EDITED_CONFIGS if c[0] in ("output-size-text", "split-seed-text", "fold-7-of-5")]
+
+
+@pytest.mark.parametrize("edit,needles", [c[1:] for c in RESUME_EDITS], ids=[c[0] for c in RESUME_EDITS])
+def test_resume_refuses_an_edited_last_pt_config(tmp_path, monkeypatch, capsys, edit, needles):
+    monkeypatch.chdir(tmp_path)
+    _samples(tmp_path / "data", 12)
+    argv = ["train", "--data", "data", *TINY, "--out", "run"]
+    assert cli(capsys, *argv)[0] == 0
+    payload = torch.load("run/last.pt", weights_only=True)
+    payload["config"] |= edit
+    torch.save(payload, "run/last.pt")
+    one_error_line(*cli(capsys, *argv, "--resume")[::2], "last.pt", "config", *needles)
