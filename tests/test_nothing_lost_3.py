@@ -30,6 +30,7 @@ import pytest
 import torch
 import tornado.web
 
+import agn_lite.commands.reproduce as reproduce_module
 import agn_lite.cornell as cornell_module
 import agn_lite.workers as workers
 from agn_lite.checkpoint import read_checkpoint, save_checkpoint
@@ -638,3 +639,18 @@ def test_resume_refuses_an_edited_last_pt_config(tmp_path, monkeypatch, capsys, 
     payload["config"] |= edit
     torch.save(payload, "run/last.pt")
     one_error_line(*cli(capsys, *argv, "--resume")[::2], "last.pt", "config", *needles)
+
+
+def test_reproduce_stopped_by_a_full_disk_leaves_no_empty_out_folder(tmp_path, monkeypatch, capsys):
+    data = _samples(tmp_path / "data", 12)
+
+    def full_disk(jobs, out_dir, device):  # as the workers' runs fail: each removed its own empty folder
+        out_dir.mkdir()
+        raise InputError(
+            f"cannot write '{out_dir}/fcn_seed0/best.pt' (the disk is full, or the file system refused a write)"
+        )
+
+    monkeypatch.setattr(reproduce_module, "_train_all", full_disk)
+    code, _, err = cli(capsys, "reproduce", "--quick", "--data", data, "--out", tmp_path / "out")
+    one_error_line(code, err, "disk is full")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]

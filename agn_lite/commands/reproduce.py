@@ -26,6 +26,7 @@ run is reused and an interrupted one resumes, so no work is lost.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import json
 import multiprocessing
@@ -237,7 +238,14 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     for config in jobs.values():
         config.validate()
     next(iter(jobs.values())).splits()  # a wrong or too small data folder fails here, before any worker starts
-    _train_all(jobs, out_dir, device)
+    new_folder = not out_dir.exists()
+    try:
+        _train_all(jobs, out_dir, device)
+    except BaseException:  # (a full disk, Ctrl+C): each run removes its own empty folder, this one goes too
+        if new_folder:
+            with contextlib.suppress(OSError):  # not empty: runs wrote epochs there, kept for a rerun
+                out_dir.rmdir()
+        raise
     histories = {name: json.loads(read_checkpoint(out_dir / name / "last.pt")["history"]) for name in jobs}
     runs = _evaluate_runs(jobs, out_dir)
     for name, run in runs.items():  # the curves' summaries that the paper's claims are tested on
