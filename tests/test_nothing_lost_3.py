@@ -147,109 +147,6 @@ def test_tiff_bombs_are_refused_by_every_command(tmp_path, monkeypatch, capsys, 
     assert not Path("run").exists()
 
 
-# --- 4. a hand-edited checkpoint config is checked as strictly as the command line -----------------
-
-EDITED_CONFIGS = [  # (case, the edit, what the one line names)
-    ("output-size-0", {"output_size": 0}, ["output_size", "0"]),
-    ("output-size-negative", {"output_size": -5}, ["output_size", "-5"]),
-    ("output-size-text", {"output_size": "224"}, ["output_size", "'224'"]),
-    ("split-seed-negative", {"split_seed": -1}, ["--split-seed", "-1"]),
-    ("split-seed-text", {"split_seed": "abc"}, ["--split-seed", "'abc'"]),
-    ("max-images-text", {"max_images": "5"}, ["max_images", "'5'"]),
-    ("fold-7-of-5", {"folds": 5, "fold": 7}, ["fold", "7"]),
-    ("data-number", {"data": 123}, ["data", "123"]),
-    ("data-empty", {"data": ""}, ["data", "''"]),
-    ("crop-unknown", {"crop": "centre"}, ["--crop", "'centre'"]),
-]
-
-
-@pytest.fixture(scope="module")
-def trained_config(tmp_path_factory):
-    """A config as train stores it, for a run on twelve samples."""
-    data = _samples(tmp_path_factory.mktemp("edited") / "data", 12)
-    return dataclasses.asdict(TrainConfig(data=str(data), model="fcn", test_fraction=0.2, val_fraction=0.2))
-
-
-@pytest.mark.parametrize("edit,needles", [c[1:] for c in EDITED_CONFIGS], ids=[c[0] for c in EDITED_CONFIGS])
-def test_an_edited_checkpoint_config_is_refused_in_one_line(tmp_path, capsys, trained_config, edit, needles):
-    save_checkpoint(tmp_path / "edited.pt", build_model("fcn"), trained_config | edit)
-    data = trained_config["data"]
-    for argv in (["--checkpoint", tmp_path / "edited.pt"], ["--checkpoint", tmp_path / "edited.pt", "--data", data]):
-        one_error_line(*cli(capsys, "evaluate", *argv)[::2], "edited.pt", "config", *needles)
-
-
-def test_an_unedited_config_and_the_shipped_weights_still_load(tmp_path, capsys, trained_config):
-    save_checkpoint(tmp_path / "run.pt", build_model("fcn"), trained_config)
-    code, out, err = cli(capsys, "evaluate", "--checkpoint", tmp_path / "run.pt")
-    assert code == 0 and "test split of the checkpoint's run" in out, err
-    for path in sorted((Path(cornell_module.__file__).parent / "weights").glob("*.pt")):
-        read_checkpoint(path)
-
-
-# --- 5. a checkpoint with one changed byte is refused, naming the part that changed ---------------
-
-
-def flip_byte(path: Path, member_suffix: str) -> str:
-    """Invert one byte in the middle of the stored data of the zip member whose name ends in ``member_suffix``."""
-    with zipfile.ZipFile(path) as archive:
-        info = next(i for i in archive.infolist() if i.filename.endswith(member_suffix))
-    content = bytearray(path.read_bytes())
-    name_length, extra_length = struct.unpack_from("<HH", content, info.header_offset + 26)  # the local header
-    start = info.header_offset + 30 + name_length + extra_length
-    content[start + info.compress_size // 2] ^= 0xFF
-    path.write_bytes(bytes(content))
-    return info.filename
-
-
-@pytest.mark.parametrize("member", ["data/0", "data/3", "data.pkl"])
-def test_a_changed_byte_in_a_checkpoint_is_refused(tmp_path, capsys, member):
-    path = tmp_path / "best.pt"
-    save_checkpoint(path, build_model("fcn"), {"model": "fcn", "input": "rgb"})
-    name = flip_byte(path, member)
-    with pytest.raises(InputError, match="damaged") as refused:
-        read_checkpoint(path)
-    assert str(path) in str(refused.value) and name in str(refused.value)
-    one_error_line(*cli(capsys, "predict", "x.png", "--checkpoint", path)[::2], "best.pt", name, "damaged")
-
-
-# --- 7. geometry and settings that crashed the process (segmentation faults) are refused ---------
-
-BAD_GEOMETRY = [  # (case, augmented_crop's keywords, the argument named)
-    ("centre-nan", {"centre": (math.nan, math.nan)}, "centre"),
-    ("centre-inf", {"centre": (math.inf, 10.0)}, "centre"),
-    ("centre-minus-inf", {"centre": (10.0, -math.inf)}, "centre"),
-    ("centre-one-number", {"centre": 5.0}, "centre"),
-    ("rotation-nan", {"rotation_deg": math.nan}, "rotation_deg"),
-    ("zoom-inf", {"zoom": math.inf}, "zoom"),
-    ("zoom-0", {"zoom": 0}, "zoom"),
-]
-
-
-@pytest.mark.parametrize("keywords,argument", [c[1:] for c in BAD_GEOMETRY], ids=[c[0] for c in BAD_GEOMETRY])
-def test_non_finite_crop_geometry_is_refused(keywords, argument):
-    image = np.full((480, 640, 3), 90, np.uint8)
-    rectangles = [Grasp(320, 240, 0.3, 50, 25).to_rectangle()]
-    with pytest.raises(InputError, match=f"augmented_crop: {argument}"):
-        augmented_crop(image, rectangles, **keywords)
-
-
-BAD_THREADS = [  # (case, environment variable, value)
-    ("above-the-cores", "AGN_LITE_THREADS", "100000"),
-    ("not-a-number", "AGN_LITE_THREADS", "abc"),
-    ("zero", "AGN_LITE_THREADS", "0"),
-    ("fraction", "AGN_LITE_THREADS", "1.5"),
-    ("openmp-above-the-cores", "OMP_NUM_THREADS", "100000"),
-]
-
-
-@pytest.mark.parametrize("variable,value", [c[1:] for c in BAD_THREADS], ids=[c[0] for c in BAD_THREADS])
-def test_thread_counts_the_machine_cannot_run_are_refused(monkeypatch, capsys, variable, value):
-    monkeypatch.setattr("agn_lite.training.device._chosen", None)
-    monkeypatch.delenv("AGN_LITE_THREADS", raising=False)
-    monkeypatch.setenv(variable, value)
-    one_error_line(*cli(capsys, "predict", "nowhere.png")[::2], variable, repr(value), "whole number")
-
-
 # --- 2. --overwrite killed between any two of its renames loses neither run -------------------------
 
 
@@ -374,6 +271,86 @@ def test_a_run_refuses_its_data_folder_once_its_samples_changed(tmp_path, monkey
     assert cli(capsys, "evaluate", "--checkpoint", "older-kit.pt")[0] == 0  # older checkpoints keep working
 
 
+# --- 4. a hand-edited checkpoint config is checked as strictly as the command line -----------------
+
+EDITED_CONFIGS = [  # (case, the edit, what the one line names)
+    ("output-size-0", {"output_size": 0}, ["output_size", "0"]),
+    ("output-size-negative", {"output_size": -5}, ["output_size", "-5"]),
+    ("output-size-text", {"output_size": "224"}, ["output_size", "'224'"]),
+    ("split-seed-negative", {"split_seed": -1}, ["--split-seed", "-1"]),
+    ("split-seed-text", {"split_seed": "abc"}, ["--split-seed", "'abc'"]),
+    ("max-images-text", {"max_images": "5"}, ["max_images", "'5'"]),
+    ("fold-7-of-5", {"folds": 5, "fold": 7}, ["fold", "7"]),
+    ("data-number", {"data": 123}, ["data", "123"]),
+    ("data-empty", {"data": ""}, ["data", "''"]),
+    ("crop-unknown", {"crop": "centre"}, ["--crop", "'centre'"]),
+]
+
+
+@pytest.fixture(scope="module")
+def trained_config(tmp_path_factory):
+    """A config as train stores it, for a run on twelve samples."""
+    data = _samples(tmp_path_factory.mktemp("edited") / "data", 12)
+    return dataclasses.asdict(TrainConfig(data=str(data), model="fcn", test_fraction=0.2, val_fraction=0.2))
+
+
+@pytest.mark.parametrize("edit,needles", [c[1:] for c in EDITED_CONFIGS], ids=[c[0] for c in EDITED_CONFIGS])
+def test_an_edited_checkpoint_config_is_refused_in_one_line(tmp_path, capsys, trained_config, edit, needles):
+    save_checkpoint(tmp_path / "edited.pt", build_model("fcn"), trained_config | edit)
+    data = trained_config["data"]
+    for argv in (["--checkpoint", tmp_path / "edited.pt"], ["--checkpoint", tmp_path / "edited.pt", "--data", data]):
+        one_error_line(*cli(capsys, "evaluate", *argv)[::2], "edited.pt", "config", *needles)
+
+
+def test_an_unedited_config_and_the_shipped_weights_still_load(tmp_path, capsys, trained_config):
+    save_checkpoint(tmp_path / "run.pt", build_model("fcn"), trained_config)
+    code, out, err = cli(capsys, "evaluate", "--checkpoint", tmp_path / "run.pt")
+    assert code == 0 and "test split of the checkpoint's run" in out, err
+    for path in sorted((Path(cornell_module.__file__).parent / "weights").glob("*.pt")):
+        read_checkpoint(path)
+
+
+RESUME_EDITS = [c for c in EDITED_CONFIGS if c[0] in ("output-size-text", "split-seed-text", "fold-7-of-5")]
+
+
+@pytest.mark.parametrize("edit,needles", [c[1:] for c in RESUME_EDITS], ids=[c[0] for c in RESUME_EDITS])
+def test_resume_refuses_an_edited_last_pt_config(tmp_path, monkeypatch, capsys, edit, needles):
+    monkeypatch.chdir(tmp_path)
+    _samples(tmp_path / "data", 12)
+    argv = ["train", "--data", "data", *TINY, "--out", "run"]
+    assert cli(capsys, *argv)[0] == 0
+    payload = torch.load("run/last.pt", weights_only=True)
+    payload["config"] |= edit
+    torch.save(payload, "run/last.pt")
+    one_error_line(*cli(capsys, *argv, "--resume")[::2], "last.pt", "config", *needles)
+
+
+# --- 5. a checkpoint with one changed byte is refused, naming the part that changed ---------------
+
+
+def flip_byte(path: Path, member_suffix: str) -> str:
+    """Invert one byte in the middle of the stored data of the zip member whose name ends in ``member_suffix``."""
+    with zipfile.ZipFile(path) as archive:
+        info = next(i for i in archive.infolist() if i.filename.endswith(member_suffix))
+    content = bytearray(path.read_bytes())
+    name_length, extra_length = struct.unpack_from("<HH", content, info.header_offset + 26)  # the local header
+    start = info.header_offset + 30 + name_length + extra_length
+    content[start + info.compress_size // 2] ^= 0xFF
+    path.write_bytes(bytes(content))
+    return info.filename
+
+
+@pytest.mark.parametrize("member", ["data/0", "data/3", "data.pkl"])
+def test_a_changed_byte_in_a_checkpoint_is_refused(tmp_path, capsys, member):
+    path = tmp_path / "best.pt"
+    save_checkpoint(path, build_model("fcn"), {"model": "fcn", "input": "rgb"})
+    name = flip_byte(path, member)
+    with pytest.raises(InputError, match="damaged") as refused:
+        read_checkpoint(path)
+    assert str(path) in str(refused.value) and name in str(refused.value)
+    one_error_line(*cli(capsys, "predict", "x.png", "--checkpoint", path)[::2], "best.pt", name, "damaged")
+
+
 # --- 6. a full disk is one line, and leaves nothing behind --------------------------------------------
 
 
@@ -418,6 +395,59 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsy
     assert code == 2 and "Traceback" not in err and last.startswith("error: ") and named in last, err
     assert "No space left" in last or "disk is full" in last
     assert snapshot(tmp_path) == before  # no lock, no temporary file, no new empty folder
+
+
+def test_reproduce_stopped_by_a_full_disk_leaves_no_empty_out_folder(tmp_path, monkeypatch, capsys):
+    data = _samples(tmp_path / "data", 12)
+
+    def full_disk(jobs, out_dir, device):  # as the workers' runs fail: each removed its own empty folder
+        out_dir.mkdir()
+        raise InputError(
+            f"cannot write '{out_dir}/fcn_seed0/best.pt' (the disk is full, or the file system refused a write)"
+        )
+
+    monkeypatch.setattr(reproduce_module, "_train_all", full_disk)
+    code, _, err = cli(capsys, "reproduce", "--quick", "--data", data, "--out", tmp_path / "out")
+    one_error_line(code, err, "disk is full")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]
+
+
+# --- 7. geometry and settings that crashed the process (segmentation faults) are refused ---------
+
+BAD_GEOMETRY = [  # (case, augmented_crop's keywords, the argument named)
+    ("centre-nan", {"centre": (math.nan, math.nan)}, "centre"),
+    ("centre-inf", {"centre": (math.inf, 10.0)}, "centre"),
+    ("centre-minus-inf", {"centre": (10.0, -math.inf)}, "centre"),
+    ("centre-one-number", {"centre": 5.0}, "centre"),
+    ("rotation-nan", {"rotation_deg": math.nan}, "rotation_deg"),
+    ("zoom-inf", {"zoom": math.inf}, "zoom"),
+    ("zoom-0", {"zoom": 0}, "zoom"),
+]
+
+
+@pytest.mark.parametrize("keywords,argument", [c[1:] for c in BAD_GEOMETRY], ids=[c[0] for c in BAD_GEOMETRY])
+def test_non_finite_crop_geometry_is_refused(keywords, argument):
+    image = np.full((480, 640, 3), 90, np.uint8)
+    rectangles = [Grasp(320, 240, 0.3, 50, 25).to_rectangle()]
+    with pytest.raises(InputError, match=f"augmented_crop: {argument}"):
+        augmented_crop(image, rectangles, **keywords)
+
+
+BAD_THREADS = [  # (case, environment variable, value)
+    ("above-the-cores", "AGN_LITE_THREADS", "100000"),
+    ("not-a-number", "AGN_LITE_THREADS", "abc"),
+    ("zero", "AGN_LITE_THREADS", "0"),
+    ("fraction", "AGN_LITE_THREADS", "1.5"),
+    ("openmp-above-the-cores", "OMP_NUM_THREADS", "100000"),
+]
+
+
+@pytest.mark.parametrize("variable,value", [c[1:] for c in BAD_THREADS], ids=[c[0] for c in BAD_THREADS])
+def test_thread_counts_the_machine_cannot_run_are_refused(monkeypatch, capsys, variable, value):
+    monkeypatch.setattr("agn_lite.training.device._chosen", None)
+    monkeypatch.delenv("AGN_LITE_THREADS", raising=False)
+    monkeypatch.setenv(variable, value)
+    one_error_line(*cli(capsys, "predict", "nowhere.png")[::2], variable, repr(value), "whole number")
 
 
 # --- 8. the instructor page's server: a cap on its kernels, local Hosts only, a leave that shuts down --------
@@ -624,33 +654,3 @@ def test_lesson_functions_name_a_bad_argument(call, argument):
     image = np.full((480, 640, 3), 90, np.uint8)
     with pytest.raises(InputError, match=argument):
         call(image, [Grasp(320, 240, 0.3, 50, 25).to_rectangle()])
-
-
-RESUME_EDITS = [c for c in EDITED_CONFIGS if c[0] in ("output-size-text", "split-seed-text", "fold-7-of-5")]
-
-
-@pytest.mark.parametrize("edit,needles", [c[1:] for c in RESUME_EDITS], ids=[c[0] for c in RESUME_EDITS])
-def test_resume_refuses_an_edited_last_pt_config(tmp_path, monkeypatch, capsys, edit, needles):
-    monkeypatch.chdir(tmp_path)
-    _samples(tmp_path / "data", 12)
-    argv = ["train", "--data", "data", *TINY, "--out", "run"]
-    assert cli(capsys, *argv)[0] == 0
-    payload = torch.load("run/last.pt", weights_only=True)
-    payload["config"] |= edit
-    torch.save(payload, "run/last.pt")
-    one_error_line(*cli(capsys, *argv, "--resume")[::2], "last.pt", "config", *needles)
-
-
-def test_reproduce_stopped_by_a_full_disk_leaves_no_empty_out_folder(tmp_path, monkeypatch, capsys):
-    data = _samples(tmp_path / "data", 12)
-
-    def full_disk(jobs, out_dir, device):  # as the workers' runs fail: each removed its own empty folder
-        out_dir.mkdir()
-        raise InputError(
-            f"cannot write '{out_dir}/fcn_seed0/best.pt' (the disk is full, or the file system refused a write)"
-        )
-
-    monkeypatch.setattr(reproduce_module, "_train_all", full_disk)
-    code, _, err = cli(capsys, "reproduce", "--quick", "--data", data, "--out", tmp_path / "out")
-    one_error_line(code, err, "disk is full")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]
