@@ -16,6 +16,7 @@ import pickle
 import tempfile
 import warnings
 import zipfile
+import zlib
 from pathlib import Path
 
 import torch
@@ -44,8 +45,9 @@ def atomic_write_all(files: dict) -> None:
     written are they renamed into place, in the order given. A full disk thus leaves
     the old files as they were, never some new and some old (``train`` relies on it:
     ``best.pt`` and ``history.json`` always agree on the best epoch). Renames need no
-    space; only a kill between two of them can split the set. A file system error is
-    an :class:`InputError` naming the file.
+    space; only a kill between two of them can split the set. A file system error (a
+    full disk included, which torch reports as a RuntimeError) is an :class:`InputError`
+    naming the file, and no temporary file is left behind.
     """
     temps = []
     try:
@@ -58,7 +60,20 @@ def atomic_write_all(files: dict) -> None:
             Path(tmp).unlink(missing_ok=True)
         if isinstance(e, OSError):
             raise InputError(f"cannot write '{path}' ({e.strerror or e})") from None
+        if _failed_torch_write(e):
+            raise InputError(f"cannot write '{path}' (the disk is full, or the file system refused a write)") from None
         raise
+
+
+def _failed_torch_write(error: BaseException) -> bool:
+    """True for the error ``torch.save`` raises when the disk takes fewer bytes than it wrote.
+
+    Its zip writer reports that as a RuntimeError ("[enforce fail at inline_container.cc] ...
+    unexpected pos", "PytorchStreamWriter failed writing file"), not as an OSError.
+    """
+    return isinstance(error, RuntimeError) and any(
+        mark in str(error) for mark in ("inline_container", "PytorchStreamWriter")
+    )
 
 
 def _write_temporary(path: Path, write) -> str:
@@ -127,6 +142,19 @@ def _why_unreadable(path: Path, error: Exception) -> str:
     return f"torch cannot read it ({type(error).__name__})"
 
 
+def _damaged_member(path: Path) -> str | None:
+    """The first member of the zip file that ``torch.save`` wrote whose CRC does not match, or None.
+
+    ``torch.load`` does not check the CRCs: one flipped byte in a weight would load silently.
+    Files that are not zips (or not readable) are left to ``torch.load``'s refusal.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return archive.testzip()
+    except (OSError, zipfile.BadZipFile, EOFError, zlib.error):  # not a zip, or unreadable: torch.load says why
+        return None
+
+
 def _problem(payload) -> str | None:
     """What is missing from a loaded checkpoint dict, or None when it is complete."""
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
@@ -146,11 +174,19 @@ def _problem(payload) -> str | None:
 def read_checkpoint(path, map_location="cpu") -> dict:
     """Load a checkpoint dict safely (``weights_only=True``), with clear errors for wrong files.
 
-    Raises :class:`InputError` for a missing or unreadable file, a file of another
-    kind, a dict without a usable ``config`` or ``state_dict``, and weights that are
-    not finite (a diverged training run).
+    Raises :class:`InputError` for a missing, unreadable or damaged file (a zip member
+    whose CRC does not match), a file of another kind, a dict without a usable
+    ``config`` or ``state_dict``, and weights that are not finite (a diverged training
+    run). The other settings of the config are checked where they are used
+    (:func:`agn_lite.training.train.check_stored_config`).
     """
     path = input_file(path, "checkpoint")
+    damaged = _damaged_member(path)
+    if damaged:
+        raise InputError(
+            f"'{path}' is damaged: its part '{damaged}' fails its checksum (a changed byte); "
+            f"use another copy, or train again"
+        )
     try:
         with warnings.catch_warnings():  # torch warns about pickle protocols before refusing a file
             warnings.simplefilter("ignore")

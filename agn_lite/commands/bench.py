@@ -169,6 +169,11 @@ def _time_model(networks: dict, rgb, runs: int, warmup: int, sync) -> dict:
     return {rt: {stage: times[rt, stage] for r, stage in times if r == rt} for rt in networks}
 
 
+#: The most repetitions ``bench --runs`` accepts: a median settles long before, and a typo (an extra few zeros)
+#: would otherwise hold the machine for days.
+MAX_RUNS = 10_000
+
+
 def _networks(model, runtime: str) -> dict:
     """``{runtime: network}``: ``model`` deployed on both runtimes (``both``), or on the one ``runtime`` gives."""
     if runtime == "both":

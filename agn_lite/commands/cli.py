@@ -9,12 +9,14 @@ each, too.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
 import hashlib
 import io
 import json
 import math
+import os
 import sys
 import typing
 import warnings
@@ -42,18 +44,20 @@ from ..splits import split_description
 from ..synthetic import DEFAULT_N, ensure_dataset, generate_dataset
 from ..synthetic.dataset import check_complete
 from ..training.device import resolve_device, use_threads
-from ..training.runs import RUN_FILES
+from ..training.runs import RUN_FILES, replacement_in_progress
 from ..training.train import (
     CHOICES,
     FINE_TUNE_LR,
     PAPER_LR,
     TrainConfig,
     check_init,
+    check_stored_config,
     held_out_samples,
     run_data,
     train,
 )
 from .bench import (
+    MAX_RUNS,
     SCALING_SIZES,
     benchmark,
     format_benchmark,
@@ -142,6 +146,11 @@ def _evaluate(args):
     device = resolve_device(args.device)
     for checkpoint in args.checkpoint:  # every file checked before any work
         checks.input_file(checkpoint, "checkpoint")
+        if replacement_in_progress(Path(checkpoint).parent):  # its files are of neither run
+            raise InputError(
+                f"'{checkpoint}' is in a run folder half-way through an --overwrite (killed, or still in its first "
+                f"epoch): once no train runs on it, run 'train' on it again, which first puts the old run back"
+            )
     _refuse_repeats(args.checkpoint, [Path(c).resolve() for c in args.checkpoint], "is the same file as")
     loaded = [load_model(checkpoint, map_location=device) for checkpoint in args.checkpoint]
     # a copy of a checkpoint under another name would fake a zero spread just as well
@@ -172,8 +181,11 @@ def _evaluate(args):
         print("(gt_centre crops are centred on the labels: the standard protocol, which leaks their position)")
     if args.crop == FULL:
         print("(full: the whole image as predict and the instructor page see it, the top-1 grasp of its map)")
+    kinds = [(group["kind"], group["input"]) for group in groups or ()]
     for group in groups or ():
         what = f"{group['kind']} ({group['input']})"
+        if kinds.count((group["kind"], group["input"])) > 1:  # the same kind trained on other data: say which
+            what += f" trained on {group['trained_on']}"
         if group["accuracy"] is None:  # one run is not a spread
             print(f"{what}: 1 checkpoint, no spread (give several runs of the same model and input for one)")
             continue
@@ -273,6 +285,7 @@ def _images_digest(samples) -> str:
 def _evaluate_one(checkpoint, model, config, args) -> tuple:
     """Evaluate one loaded checkpoint as ``evaluate`` was asked to; return its summary dict, the
     :func:`~agn_lite.evaluate.evaluate_model` result and the dataset it was scored on."""
+    check_stored_config(config, checkpoint)  # before its data, split and output size are used
     trained_on = config.get("data")  # None in checkpoints that do not record it
     if trained_on is not None:
         trained_on = str(stored_data_dir(trained_on))  # the same folder from any working folder
@@ -280,8 +293,8 @@ def _evaluate_one(checkpoint, model, config, args) -> tuple:
     data = args.data or (str(run_data(config, checkpoint)) if trained_on else _data_dir(None))
     same = trained_on is None or Path(data).resolve() == Path(trained_on).resolve()
     subset = args.subset or ("test" if same else "all")  # another folder has no test split of this run
-    if subset == "test":
-        samples = held_out_samples(config, data)
+    if subset == "test":  # on the run's own folder, its splits must come back as they were
+        samples = held_out_samples(config, data, checkpoint if trained_on is not None and same else None)
         if not samples:
             raise InputError(
                 f"'{checkpoint}' was trained without a test split (--test-fraction 0): "
@@ -488,7 +501,7 @@ def _bench(args):
         raise InputError("--train times training steps at batch 8, 224 x 224: leave out --sizes, --batch and --plot")
     if args.runs is None:
         args.runs = 100 if args.train else 20 if study else 200
-    checks.count(args.runs, "--runs")
+    checks.count(args.runs, "--runs", maximum=MAX_RUNS)
     for side in args.sizes or []:
         checks.count(side, "--sizes", minimum=16)
     for batch in args.batch or []:
@@ -526,15 +539,16 @@ def _reproduce(args):
     print(f"report written to {report}")
 
 
-def _doctor(args):
-    doctor()
+def _doctor(args) -> int:
+    return 0 if doctor() else 1  # a problem found: a script (or CI) can tell
 
 
 def _demo(args):
     """Serve the instructor page with Voila (see agn_lite/commands/demo.py)."""
     from .demo import serve
 
-    serve(port=args.port, open_browser=not args.no_browser)
+    limit = {} if args.max_pages is None else {"max_pages": args.max_pages}
+    serve(port=args.port, open_browser=not args.no_browser, **limit)
 
 
 def _text(value: str) -> str:
@@ -704,6 +718,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the instructor page (Voila, this machine): a photo upload and the explorers")
     p.add_argument("--port", type=int, help="default 8866, or a free port when 8866 is taken")
     p.add_argument("--no-browser", action="store_true", help="only print the page's address (tests, headless)")
+    p.add_argument("--max-pages", type=int, help="most pages open at once, a kernel each (default: sized to a laptop)")
     p.set_defaults(run=_demo)
     return parser
 
@@ -719,7 +734,11 @@ def main(argv=None) -> int:
         try:
             args = build_parser().parse_args(argv)
             use_threads()  # the kit's CPU thread policy (training/device.py), for every command
-            args.run(args)
+            return args.run(args) or 0
+        except BrokenPipeError:  # the reader of the output left early (evaluate --json | head): nothing to say
+            with contextlib.suppress(AttributeError, OSError, ValueError):  # nor for Python to flush at exit
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 1
         except InputError as e:
             print(f"error: {e}".replace("\n", " "), file=sys.stderr)
             return 2
@@ -728,4 +747,3 @@ def main(argv=None) -> int:
                 "\ninterrupted (checkpoints written so far are complete; 'train --resume' continues)", file=sys.stderr
             )
             return 130
-    return 0

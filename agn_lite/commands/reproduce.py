@@ -26,6 +26,7 @@ run is reused and an interrupted one resumes, so no work is lost.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import json
 import multiprocessing
@@ -51,7 +52,7 @@ from ..synthetic import ensure_dataset
 from ..training.device import resolve_device, use_threads
 from ..training.runs import changed_settings
 from ..training.train import RESUME_KEYS, TrainConfig, as_trained, train
-from ..workers import exit_with_parent
+from ..workers import exit_with_parent, job, start_worker
 from .bench import benchmark, training_speed
 from .report import LABELS, markdown_report
 
@@ -127,15 +128,16 @@ def _train_job(config: TrainConfig, run_dir: str, device: str, state: str, threa
         use_threads(threads)
     name = Path(run_dir).name
     on_epoch = (lambda record: events.put(name)) if events is not None else None
-    train(
-        config,
-        run_dir,
-        device=device,
-        resume=state == "resume",
-        overwrite=state == "new",
-        progress=False,
-        on_epoch=on_epoch,
-    )
+    with job():  # Ctrl+C interrupts the run, its clean-up included (in a worker: see workers.quiet_interrupts)
+        train(
+            config,
+            run_dir,
+            device=device,
+            resume=state == "resume",
+            overwrite=state == "new",
+            progress=False,
+            on_epoch=on_epoch,
+        )
     return name
 
 
@@ -168,7 +170,7 @@ def _train_all(jobs: dict, out_dir: Path, device: str) -> None:
     manager = multiprocessing.managers.SyncManager(ctx=context)
     manager.start(exit_with_parent, (os.getpid(),))  # the manager, too, goes when this process does
     pool = concurrent.futures.ProcessPoolExecutor(
-        workers, mp_context=context, initializer=exit_with_parent, initargs=(os.getpid(),)
+        workers, mp_context=context, initializer=start_worker, initargs=(os.getpid(),)
     )
     try:
         with manager, pool:
@@ -241,7 +243,14 @@ def reproduce(data=None, quick: bool = False, out_dir="runs/reproduce", device: 
     for config in jobs.values():
         config.validate()
     next(iter(jobs.values())).splits()  # a wrong or too small data folder fails here, before any worker starts
-    _train_all(jobs, out_dir, device)
+    new_folder = not out_dir.exists()
+    try:
+        _train_all(jobs, out_dir, device)
+    except BaseException:  # (a full disk, Ctrl+C): each run removes its own empty folder, this one goes too
+        if new_folder:
+            with contextlib.suppress(OSError):  # not empty: runs wrote epochs there, kept for a rerun
+                out_dir.rmdir()
+        raise
     histories = {name: json.loads(read_checkpoint(out_dir / name / "last.pt")["history"]) for name in jobs}
     runs = _evaluate_runs(jobs, out_dir)
     for name, run in runs.items():  # the curves' summaries that the paper's claims are tested on
