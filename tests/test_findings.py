@@ -77,6 +77,17 @@ def test_the_agn_fcn_verdict_follows_the_rule():
     assert "within the spread" in findings.summary_03(fake_results(OVERLAP), STUDY)
 
 
+def test_the_training_milestones_read_the_history():
+    history = {
+        "config": {"batches_per_epoch": 50},
+        "epochs": [{"epoch": e, "val_accuracy": e / 10} for e in (1, 2, 3, 4)],
+    }
+    assert findings.training_milestones({"AGN": history}, 100) == (
+        "Validation accuracy, AGN: 20% after 100 batches, 40% at its end (200)."
+    )
+    assert "10% after 50 batches" in findings.training_milestones({"AGN": history}, 2)  # shorter than an epoch
+
+
 def test_the_seed_spread_names_the_numbers():
     text = findings.seed_spread(fake_results({**OVERLAP, "agn": [0.90, 0.92, 0.98]}))
     assert "one test image is 2 points" in text

@@ -9,8 +9,8 @@ measurements and the text follows. Every comparison is the kit's evidence rule,
 one side beats every run of the other.
 
 * :func:`recipe` -- a run's training recipe in words (notebooks 03, 05);
-* :func:`reproduce_recipe`, :func:`seed_spread`, :func:`agn_vs_fcn`, :func:`budget_findings`,
-  :func:`summary_03` -- notebook 03's sections 6 and 7 and its summary;
+* :func:`training_milestones`, :func:`reproduce_recipe`, :func:`seed_spread`, :func:`agn_vs_fcn`,
+  :func:`budget_findings`, :func:`summary_03` -- notebook 03's sections 3, 6 and 7 and its summary;
 * :func:`alpha_findings`, :func:`ablation_findings` -- notebook 04's sections 4 and 5;
 * :func:`ggcnn_budget`, :func:`crop_leak` -- notebook 05's sections 3 and 5.
 """
@@ -86,6 +86,28 @@ def _listed(names) -> str:
     """``["a", "b", "c"]`` as "a, b and c"."""
     names = list(names)
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def training_milestones(histories: dict, batches: int) -> str:
+    """Each run's validation accuracy after about ``batches`` batches and at its end, from its training history.
+
+    ``histories`` maps a label to :func:`agn_lite.checkpoint.load_history`'s dict. The epoch
+    read is the last one that ends within ``batches`` (the first epoch when none does).
+    Notebook 03: where the shipped runs stood at the length of the reader's own short runs.
+    """
+    parts = []
+    for label, history in histories.items():
+        per_epoch = history["config"]["batches_per_epoch"]
+        epochs = history["epochs"]
+        early = max(
+            (e for e in epochs if e["epoch"] * per_epoch <= batches), key=lambda e: e["epoch"], default=epochs[0]
+        )
+        last = epochs[-1]
+        parts.append(
+            f"{label}: {100 * early['val_accuracy']:.0f}% after {early['epoch'] * per_epoch:,} batches, "
+            f"{100 * last['val_accuracy']:.0f}% at its end ({last['epoch'] * per_epoch:,})"
+        )
+    return "Validation accuracy, " + "; ".join(parts) + "."
 
 
 def reproduce_recipe(results: dict, shipped: dict | None = None) -> str:
