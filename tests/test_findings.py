@@ -9,10 +9,9 @@ KEYS = [f"{j:.2f}" for j in JACCARDS]
 
 
 def config(model, seed, epochs=60, lr=3e-3, schedule="warmup-cosine", batches=50):
-    return {"model": model, "seed": seed, "epochs": epochs, "batches_per_epoch": batches, "batch_size": 8} | {
-        "lr": lr,
-        "schedule": schedule,
-    }
+    """A run's config, the settings findings reads (the default: reproduce's new recipe)."""
+    recipe = dict(epochs=epochs, batches_per_epoch=batches, batch_size=8, lr=lr, schedule=schedule)
+    return dict(model=model, seed=seed, split_seed=0, **recipe)
 
 
 def scored(acc):
@@ -64,6 +63,12 @@ def test_the_recipe_is_read_from_the_configs():
     assert "5,000 batches" in findings.reproduce_recipe(fake_results(OVERLAP), shipped)
     assert "not among these runs" in findings.reproduce_recipe(fake_results(OVERLAP), shipped)
     assert "one of these runs" in findings.reproduce_recipe(fake_results(OVERLAP), config("agn", 0))
+    mixed = fake_results(OVERLAP)
+    mixed["configs"]["fcn_seed1"]["lr"] = 1e-3
+    assert "with different recipes" in findings.reproduce_recipe(mixed)
+    assert "the same 50 test images" in findings.reproduce_recipe(fake_results(OVERLAP))
+    mixed["configs"]["fcn_seed1"]["split_seed"] = 1  # another test split: not the same images
+    assert "the same 50 test images" not in findings.reproduce_recipe(mixed)
 
 
 def test_the_agn_fcn_verdict_follows_the_rule():

@@ -122,14 +122,19 @@ def reproduce_recipe(results: dict, shipped: dict | None = None) -> str:
     main = [m for m in models if m != "ggcnn"]
     config = _configs(results, main[0])[0]
     paper = paper_recipe()
+    if all(same_recipe(c, config) for m in main for c in _configs(results, m)):
+        how = f"each {recipes[main[0]]}"
+    else:  # reproduce gives them one recipe; say so when a results.json does not
+        how = "with different recipes (" + "; ".join(f"{RUN_LABELS[m]}: {recipes[m]}" for m in main) + ")"
     sentences = [
-        f"`reproduce` trained the {_listed(RUN_LABELS[m] for m in main)} with seeds {seeds}, each "
-        f"{recipes[main[0]]}, keeping the {results['budget']['select']} epoch; "
+        f"`reproduce` trained the {_listed(RUN_LABELS[m] for m in main)} with seeds {seeds}, {how}, "
+        f"keeping the {results['budget']['select']} epoch; "
         + ("the paper's recipe." if same_recipe(config, paper) else f"not the paper's recipe ({recipe(paper)}).")
     ]
     if "ggcnn" in models:
         sentences.append(f"Its GG-CNN: {recipes['ggcnn']}.")
-    sentences.append(f"Every run was scored on the same {_n_test(results)} test images.")
+    if len({c.get("split_seed") for c in results["configs"].values()}) == 1:
+        sentences.append(f"Every run was scored on the same {_n_test(results)} test images.")
     if shipped is not None:
         among = any(
             same_recipe(shipped, c) and c["seed"] == shipped["seed"] for c in _configs(results, shipped["model"])
