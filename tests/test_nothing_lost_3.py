@@ -48,19 +48,7 @@ from agn_lite.training.train import TrainConfig, train
 
 from .samples import write_sample
 from .test_bad_inputs import API_TINY, TINY, _samples, snapshot
-
-
-def cli(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error_line(code, err, *needles):
-    lines = err.strip().splitlines()
-    assert code == 2 and len(lines) == 1 and lines[0].startswith("error: "), err
-    assert all(needle in lines[0] for needle in needles), lines[0]
-
+from .test_nothing_lost import cli, one_error_line
 
 # --- 1. TIFF decompression bombs are refused from the header, before any decoding ---------------
 
