@@ -1,0 +1,87 @@
+"""The instructor page's camera tab, kernel side (agn_lite/commands/live_camera.py): frames in, drawn grasps out.
+
+The browser side (the camera, the frame rate, back-pressure) is tested in Chromium with a
+fake camera: tests/e2e/test_demo.py.
+"""
+
+import re
+
+import cv2
+import numpy as np
+import pytest
+
+from agn_lite.commands import demo, live_camera
+from agn_lite.synthetic import render_scene
+
+
+@pytest.fixture(scope="module")
+def upload():
+    return demo.upload_view(demo.load_models(demo.PHOTO_CHECKPOINTS))
+
+
+@pytest.fixture(scope="module")
+def frame() -> np.ndarray:
+    """A synthetic table scene as the browser sends it: shrunk to CAMERA_SIDE on its longest side.
+
+    Scene 10: the real-photo AGN's best grasp is on the object (a box), clearly above those it
+    finds on the rig's borders, so where the object moves, the best grasp moves with it.
+    """
+    return cv2.resize(render_scene(10).rgb, (live_camera.CAMERA_SIDE, live_camera.CAMERA_SIDE * 3 // 4))
+
+
+def jpeg(rgb: np.ndarray) -> bytes:
+    return cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))[1].tobytes()
+
+
+def answer(camera, content: bytes):
+    """What the kernel sends back for one frame: ``(message, buffers)``."""
+    sent = []
+    camera.send = lambda message, buffers=None: sent.append((message, buffers))
+    camera._received(camera, {"type": "frame"}, [memoryview(content)])
+    assert len(sent) == 1  # every frame is answered once: the browser waits for it before the next
+    return sent[0]
+
+
+def best_centre(message) -> tuple:
+    x, y = re.match(r"best grasps: #1 quality -?\d+\.\d\d at \((\d+), (\d+)\) px", message["caption"]).groups()
+    return int(x), int(y)
+
+
+def test_photo_tabs_hold_the_upload_and_the_camera_on_the_real_photo_agn(upload):
+    tabs = live_camera.photo_tabs(upload)
+    assert tabs.titles == ("upload a photo", "camera")
+    assert tabs.children[0] is upload.widget
+    camera = tabs.children[1].children[1]
+    assert camera.detector is upload.detectors["AGN (fine-tuned on real photos)"]  # the upload's, not a second copy
+    assert camera.side == live_camera.CAMERA_SIDE
+
+
+def test_a_frame_is_answered_with_its_grasps_and_alphas_drawn(upload, frame):
+    camera = live_camera.LiveCamera(upload.detectors["AGN (fine-tuned on real photos)"], demo.ERROR_COLOUR)
+    message, buffers = answer(camera, jpeg(frame))
+    assert message["type"] == "answer"
+    assert message["caption"].count(" quality ") == live_camera.N_GRASPS
+    picture = cv2.imdecode(np.frombuffer(buffers[0], np.uint8), cv2.IMREAD_COLOR)
+    height, width = frame.shape[:2]
+    assert picture.shape == (height, 3 * width, 3)  # the grasps, α2 and α1 side by side
+    grasps, alpha2, alpha1 = np.split(picture.astype(int), 3, axis=1)
+    assert np.abs(grasps - cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)).max() > 100  # something drawn on the frame
+    assert np.abs(alpha2 - alpha1).mean() > 1  # two different maps
+
+
+def test_the_grasps_follow_the_object(upload, frame):
+    camera = live_camera.LiveCamera(upload.detectors["AGN (fine-tuned on real photos)"], demo.ERROR_COLOUR)
+    shift = 40
+    moved = cv2.warpAffine(
+        frame, np.float32([[1, 0, shift], [0, 1, 0]]), frame.shape[1::-1], borderMode=cv2.BORDER_REPLICATE
+    )
+    (x0, y0), (x1, y1) = best_centre(answer(camera, jpeg(frame))[0]), best_centre(answer(camera, jpeg(moved))[0])
+    # moved with the box, give or take a few px: the quality's peak can settle on another spot of the same box
+    assert abs(x1 - x0 - shift) <= 12 and abs(y1 - y0) <= 12
+
+
+def test_a_frame_that_is_not_an_image_gets_one_line_not_an_exception(upload):
+    camera = live_camera.LiveCamera(upload.detectors["AGN (fine-tuned on real photos)"], demo.ERROR_COLOUR)
+    message, buffers = answer(camera, b"not a picture")
+    assert message["type"] == "error" and not buffers
+    assert "a camera frame of 13 bytes is not a JPEG or PNG image" in message["text"] and "\n" not in message["text"]
