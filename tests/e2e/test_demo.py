@@ -21,6 +21,8 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import cv2
+import numpy as np
+import psutil
 import pytest
 from playwright.sync_api import expect, sync_playwright
 
@@ -100,7 +102,7 @@ def demo_server(tmp_path_factory, request):
             except OSError:
                 time.sleep(0.3)
         assert f"instructor page: http://127.0.0.1:{port}/" in log_path.read_text()
-        yield SimpleNamespace(url=f"http://127.0.0.1:{port}/", log=log_path)
+        yield SimpleNamespace(url=f"http://127.0.0.1:{port}/", log=log_path, pid=server.pid)
     finally:
         os.killpg(server.pid, signal.SIGTERM)  # Voilà shuts its kernels down on SIGTERM
         try:
@@ -111,19 +113,47 @@ def demo_server(tmp_path_factory, request):
 
 
 @pytest.fixture(scope="module")
-def chromium(request):
-    """Headless Debian Chromium, driven by Playwright's sync API."""
+def chromium(request, fake_camera):
+    """Headless Debian Chromium, driven by Playwright's sync API, its camera the video ``fake_camera``."""
+    args = CHROMIUM_ARGS + [
+        "--use-fake-ui-for-media-stream",  # the camera is allowed without asking
+        "--use-fake-device-for-media-stream",
+        f"--use-file-for-fake-video-capture={fake_camera}",
+    ]
     try:
         asyncio.get_running_loop()
     except RuntimeError:  # no Playwright running yet in this process: start one for this file
         with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=args)
             yield browser
             browser.close()
         return
-    # Playwright's sync API cannot start twice in one process: the JupyterLab tests' session-wide
-    # browser is already running (they ran first), so share it.
-    yield request.getfixturevalue("browser")
+    # Playwright's sync API cannot start twice in one process: the JupyterLab tests' Playwright is
+    # already running (they ran first), so this browser is launched from it.
+    browser = request.getfixturevalue("playwright").chromium.launch(executable_path=CHROMIUM, headless=True, args=args)
+    yield browser
+    browser.close()
+
+
+#: The fake camera's film: scene FILMED, shrunk to the camera tab's frame size, shifted right by 0 and
+#: then SHIFT px, each for one second. In scene 10 the real-photo AGN's best grasp is on the object.
+FILMED, SHIFT, FPS, WIDTH, HEIGHT = 10, 60, 10, 320, 240
+
+
+@pytest.fixture(scope="module")
+def fake_camera(tmp_path_factory) -> Path:
+    """A YUV4MPEG2 video (what Chromium's fake camera plays, in a loop) of an object that moves."""
+    rgb = cv2.resize(render_scene(FILMED).rgb, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
+    path = tmp_path_factory.mktemp("camera") / "moving.y4m"
+    with open(path, "wb") as film:
+        film.write(f"YUV4MPEG2 W{WIDTH} H{HEIGHT} F{FPS}:1 Ip A1:1 C420jpeg\n".encode())
+        for shift in (0, SHIFT):
+            moved = cv2.warpAffine(
+                rgb, np.float32([[1, 0, shift], [0, 1, 0]]), (WIDTH, HEIGHT), borderMode=cv2.BORDER_REPLICATE
+            )
+            planes = cv2.cvtColor(moved, cv2.COLOR_RGB2YUV_I420).tobytes()  # Y, then U and V at half size
+            film.write((b"FRAME\n" + planes) * FPS)
+    return path
 
 
 def _loading_texts(page) -> list[str]:
@@ -142,20 +172,24 @@ def _loading_texts(page) -> list[str]:
     return seen
 
 
-@pytest.fixture(scope="module")
-def demo_page(demo_server, chromium):
-    """The instructor page open in a browser tab, every widget rendered."""
+def open_page(chromium, server, init_script: str | None = None):
+    """A new browser tab (in a context of its own) on the instructor page, every widget rendered.
+
+    ``init_script`` runs in the page before its own scripts (to take the camera away, say).
+    """
     context = chromium.new_context(viewport={"width": 1300, "height": 1000})
+    if init_script:
+        context.add_init_script(init_script)
     page = context.new_page()
     page.outside_requests = []  # the page must work without internet: anything not from the server is listed
     page.on(
         "request",
-        lambda r: None if r.url.startswith((demo_server.url, "data:")) else page.outside_requests.append(r.url),
+        lambda r: None if r.url.startswith((server.url, "data:", "blob:")) else page.outside_requests.append(r.url),
     )
     page.set_default_timeout(60_000)
-    page.server = demo_server
+    page.server = server
     try:
-        page.goto(demo_server.url, wait_until="commit")  # Voilà streams the page cell by cell
+        page.goto(server.url, wait_until="commit")  # Voilà streams the page cell by cell
         page.loading_texts = _loading_texts(page)  # what the spinner said while the cells ran
         page.locator(".widget-upload").wait_for(timeout=PAGE_TIMEOUT * 1000)
         metric = page.get_by_text(re.compile(r"accuracy \d+\.\d% \(\d+ of \d+ images\)")).first
@@ -164,8 +198,15 @@ def demo_page(demo_server, chromium):
         _keep_evidence(page, "page-did-not-load")
         context.close()
         raise
+    return page
+
+
+@pytest.fixture(scope="module")
+def demo_page(demo_server, chromium):
+    """The instructor page open in a browser tab, every widget rendered."""
+    page = open_page(chromium, demo_server)
     yield page
-    context.close()
+    page.context.close()
 
 
 @pytest.fixture
@@ -251,3 +292,83 @@ def test_bad_upload_gets_one_red_line(instructor, name, content, expected):
     assert line.evaluate("span => getComputedStyle(span).color") == ERROR_RGB
     expect(instructor.locator("img.agn-demo-grasps, img.agn-demo-alpha")).to_have_count(0)  # the old ones are gone
     assert "Traceback" not in instructor.locator("body").inner_text()
+
+
+#: How long a closed page's kernel may take to be shut down (the page asks for it as it closes).
+KERNEL_SHUTDOWN_TIMEOUT = 30
+#: How long the fake camera is watched: three passes of its film, left and right.
+WATCH_SECONDS = 6
+
+
+def _kernels(server) -> int:
+    """How many kernels the demo server runs now: its child processes that are ipykernels."""
+    count = 0
+    for process in psutil.Process(server.pid).children(recursive=True):
+        try:
+            count += "ipykernel_launcher" in " ".join(process.cmdline())
+        except psutil.NoSuchProcess:  # it ended while being looked at
+            pass
+    return count
+
+
+def _camera_tab(page):
+    """Open the page's camera tab and press its Start button."""
+    page.locator(".lm-TabBar-tab", has_text="camera").click()
+    page.locator(".agn-camera-start").click()
+    return page.locator(".agn-camera-line")
+
+
+def test_camera_tab_draws_grasps_that_follow_the_object(demo_server, chromium):
+    before = _kernels(demo_server)
+    page = open_page(chromium, demo_server)
+    try:
+        assert _kernels(demo_server) == before + 1  # this page's kernel
+        line = _camera_tab(page)
+        expect(line).to_contain_text("frames per second", timeout=PAGE_TIMEOUT * 1000)
+        caption, xs, rates = page.locator(".agn-camera-caption"), set(), []
+        deadline = time.monotonic() + WATCH_SECONDS
+        while time.monotonic() < deadline:  # the best grasp's centre, as the kernel answers frame after frame
+            xs.add(int(re.match(r"best grasps: #1 quality -?\d+\.\d\d at \((\d+), \d+\) px", caption.inner_text())[1]))
+            rates.append(float(re.match(r"(\d+\.\d) frames per second, camera to drawn answer", line.inner_text())[1]))
+            time.sleep(0.1)
+        assert max(xs) - min(xs) > SHIFT / 2, xs  # the grasp moved with the object
+        assert max(rates) > 0
+        print(f"camera tab: {sum(rates) / len(rates):.1f} frames per second on average, at most {max(rates):.1f}")
+        assert "frames of 320 x 240 px" in line.inner_text()  # shrunk in the browser to what the network needs
+        width = page.eval_on_selector(".agn-camera-picture", "image => image.complete && image.naturalWidth")
+        assert width == 3 * WIDTH  # the grasps, α2 and α1 side by side
+        assert page.outside_requests == [] and "Traceback" not in page.locator("body").inner_text()
+    except Exception:
+        _keep_evidence(page, "camera")
+        page.context.close()
+        raise
+    page.close(run_before_unload=True)  # as closing its browser tab does: the page asks for its kernel's shutdown
+    deadline = time.monotonic() + KERNEL_SHUTDOWN_TIMEOUT
+    while _kernels(demo_server) > before and time.monotonic() < deadline:
+        time.sleep(0.5)
+    page.context.close()
+    assert _kernels(demo_server) == before, f"the closed page's kernel still runs {KERNEL_SHUTDOWN_TIMEOUT} s later"
+
+
+#: Run in the page before its own scripts: a computer without a camera, as the browser reports it.
+NO_CAMERA = """
+navigator.mediaDevices.getUserMedia = async () => {
+  throw new DOMException("Requested device not found", "NotFoundError");
+};
+"""
+
+
+def test_without_a_camera_one_red_line_and_the_upload_still_works(demo_server, chromium):
+    page = open_page(chromium, demo_server, init_script=NO_CAMERA)
+    try:
+        line = _camera_tab(page)
+        expect(line).to_have_text("no camera found on this computer: the upload tab still works")
+        assert line.evaluate("line => getComputedStyle(line).color") == ERROR_RGB
+        page.locator(".lm-TabBar-tab", has_text="upload a photo").click()
+        upload(page, "table.png", _png(render_scene(5).rgb))
+        expect(page.locator("img.agn-demo-grasps")).to_have_count(3)
+    except Exception:
+        _keep_evidence(page, "no-camera")
+        raise
+    finally:
+        page.context.close()
