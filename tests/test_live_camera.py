@@ -29,15 +29,13 @@ def frame() -> np.ndarray:
     return cv2.resize(render_scene(10).rgb, (live_camera.CAMERA_SIDE, live_camera.CAMERA_SIDE * 3 // 4))
 
 
-def jpeg(rgb: np.ndarray) -> bytes:
-    return cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))[1].tobytes()
-
-
-def answer(camera, content: bytes):
-    """What the kernel sends back for one frame: ``(message, buffers)``."""
+def answer(camera, rgb: np.ndarray, size=None):
+    """What the kernel sends back for one frame sent as the browser does (RGBA bytes): ``(message, buffers)``."""
     sent = []
     camera.send = lambda message, buffers=None: sent.append((message, buffers))
-    camera._received(camera, {"type": "frame"}, [memoryview(content)])
+    height, width = size or rgb.shape[:2]
+    rgba = cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA)
+    camera._received(camera, {"type": "frame", "width": width, "height": height}, [memoryview(rgba.tobytes())])
     assert len(sent) == 1  # every frame is answered once: the browser waits for it before the next
     return sent[0]
 
@@ -58,7 +56,7 @@ def test_photo_tabs_hold_the_upload_and_the_camera_on_the_real_photo_agn(upload)
 
 def test_a_frame_is_answered_with_its_grasps_and_alphas_drawn(upload, frame):
     camera = live_camera.LiveCamera(upload.detectors["AGN (fine-tuned on real photos)"], demo.ERROR_COLOUR)
-    message, buffers = answer(camera, jpeg(frame))
+    message, buffers = answer(camera, frame)
     assert message["type"] == "answer"
     assert message["caption"].count(" quality ") == live_camera.N_GRASPS
     picture = cv2.imdecode(np.frombuffer(buffers[0], np.uint8), cv2.IMREAD_COLOR)
@@ -75,13 +73,14 @@ def test_the_grasps_follow_the_object(upload, frame):
     moved = cv2.warpAffine(
         frame, np.float32([[1, 0, shift], [0, 1, 0]]), frame.shape[1::-1], borderMode=cv2.BORDER_REPLICATE
     )
-    (x0, y0), (x1, y1) = best_centre(answer(camera, jpeg(frame))[0]), best_centre(answer(camera, jpeg(moved))[0])
+    (x0, y0), (x1, y1) = best_centre(answer(camera, frame)[0]), best_centre(answer(camera, moved)[0])
     # moved with the box, give or take a few px: the quality's peak can settle on another spot of the same box
     assert abs(x1 - x0 - shift) <= 12 and abs(y1 - y0) <= 12
 
 
-def test_a_frame_that_is_not_an_image_gets_one_line_not_an_exception(upload):
+def test_a_frame_of_the_wrong_size_gets_one_line_not_an_exception(upload, frame):
     camera = live_camera.LiveCamera(upload.detectors["AGN (fine-tuned on real photos)"], demo.ERROR_COLOUR)
-    message, buffers = answer(camera, b"not a picture")
+    message, buffers = answer(camera, frame, size=(240, 321))  # one column more than the bytes hold
     assert message["type"] == "error" and not buffers
-    assert "a camera frame of 13 bytes is not a JPEG or PNG image" in message["text"] and "\n" not in message["text"]
+    assert "a camera frame of 307200 bytes is not 321 x 240 RGBA pixels" in message["text"]
+    assert "\n" not in message["text"]

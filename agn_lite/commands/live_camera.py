@@ -1,7 +1,8 @@
 """The instructor page's camera tab: the browser's camera, live through the real-photo AGN.
 
 The browser asks for the camera (``getUserMedia``), shrinks each frame to
-:data:`CAMERA_SIDE` px on its longest side and sends it to the page's kernel as one JPEG.
+:data:`CAMERA_SIDE` px on its longest side and sends its pixels to the page's kernel, raw
+(RGBA bytes: a JPEG would cost the browser more time to encode than the network takes).
 The kernel runs the same :class:`~agn_lite.inference.GraspDetector` as the photo upload,
 draws the best grasps and α of both gates, and answers with one JPEG of the three
 pictures side by side. The browser sends the next frame only once the last one is answered,
@@ -45,15 +46,18 @@ class FrameResult:
     alphas: dict  # {1: α1, 2: α2}
 
 
-def analyse_frame(detector, content: bytes, n: int = N_GRASPS) -> FrameResult:
-    """Decode one JPEG or PNG frame from the browser and run ``detector`` (a GraspDetector) on it.
+def frame_image(pixels: bytes, width: int, height: int) -> np.ndarray:
+    """A frame's RGBA bytes from the browser (a canvas's ``ImageData``) as an RGB uint8 image.
 
-    Raises ValueError for bytes that are not an image: the browser made them, so that is a bug.
+    Raises ValueError when their number is not ``width x height x 4``: the browser made them, so that is a bug.
     """
-    bgr = cv2.imdecode(np.frombuffer(content, np.uint8), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise ValueError(f"a camera frame of {len(content)} bytes is not a JPEG or PNG image")
-    image = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    if len(pixels) != width * height * 4:
+        raise ValueError(f"a camera frame of {len(pixels)} bytes is not {width} x {height} RGBA pixels")
+    return np.frombuffer(pixels, np.uint8).reshape(height, width, 4)[..., :3].copy()
+
+
+def analyse_frame(detector, image: np.ndarray, n: int = N_GRASPS) -> FrameResult:
+    """Run ``detector`` (a GraspDetector) on one RGB frame: its best grasps, and α of both gates."""
     return FrameResult(image, detector(image, n=n), photo_alphas(detector.model, image))
 
 
@@ -134,17 +138,18 @@ function render({ model, el }) {
     send();
   }
 
-  // One frame, shrunk here to the size the network needs, to the kernel as JPEG.
+  // One frame, shrunk here to the size the network needs, to the kernel as RGBA pixels.
   function send() {
     if (!stream) return;
     if (!el.isConnected) return idle();  // the page or the widget is gone
     const scale = Math.min(1, model.get("side") / Math.max(video.videoWidth, video.videoHeight));
     canvas.width = Math.round(video.videoWidth * scale);
     canvas.height = Math.round(video.videoHeight * scale);
-    canvas.getContext("2d").drawImage(video, 0, 0, canvas.width, canvas.height);
+    const context = canvas.getContext("2d", { willReadFrequently: true });
+    context.drawImage(video, 0, 0, canvas.width, canvas.height);
     size = `${canvas.width} x ${canvas.height} px`;
-    const post = async (blob) => model.send({ type: "frame" }, undefined, [await blob.arrayBuffer()]);
-    canvas.toBlob(post, "image/jpeg", 0.9);
+    const pixels = context.getImageData(0, 0, canvas.width, canvas.height).data.buffer;
+    model.send({ type: "frame", width: canvas.width, height: canvas.height }, undefined, [pixels]);
   }
 
   model.on("msg:custom", (msg, buffers) => {
@@ -190,7 +195,8 @@ class LiveCamera(anywidget.AnyWidget):
         if content.get("type") != "frame":
             return
         try:
-            result = analyse_frame(self.detector, bytes(buffers[0]), self.n)
+            image = frame_image(buffers[0], content["width"], content["height"])
+            result = analyse_frame(self.detector, image, self.n)
             picture = cv2.cvtColor(frame_picture(result), cv2.COLOR_RGB2BGR)
             jpeg = cv2.imencode(".jpg", picture, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])[1].tobytes()
         except Exception as e:  # noqa: BLE001 -- a bug, not the instructor's: one line in class, never a traceback
