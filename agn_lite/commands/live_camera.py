@@ -1,8 +1,8 @@
 """The instructor page's camera tab: the browser's camera, live through the real-photo AGN.
 
 The browser asks for the camera (``getUserMedia``), shrinks each frame to
-:data:`CAMERA_SIDE` px on its longest side and sends its pixels to the page's kernel, raw
-(RGBA bytes: a JPEG would cost the browser more time to encode than the network takes).
+:data:`CAMERA_SIDE` px on its longest side and sends its pixels to the page's kernel as
+they are (RGBA bytes: nothing to encode in the browser, nothing to decode in the kernel).
 The kernel runs the same :class:`~agn_lite.inference.GraspDetector` as the photo upload,
 draws the best grasps and α of both gates, and answers with one JPEG of the three
 pictures side by side. The browser sends the next frame only once the last one is answered,
@@ -103,7 +103,7 @@ function render({ model, el }) {
   video.muted = true;
   video.playsInline = true;
   const canvas = document.createElement("canvas");
-  let stream = null, answers = [], size = "", pictureUrl = null;
+  let stream = null, waiting = false, timer = null, answers = [], size = "", pictureUrl = null;
 
   const say = (text, error = false) => {
     line.textContent = text;
@@ -130,6 +130,7 @@ function render({ model, el }) {
     } catch (e) {
       return refuse(NO_CAMERA[e.name] ?? `the camera did not start (${e.name}: ${e.message})`);
     }
+    stream.getVideoTracks()[0].addEventListener("ended", () => refuse("the camera stopped"));
     video.srcObject = stream;
     await video.play();
     button.textContent = "Stop the camera";
@@ -138,10 +139,16 @@ function render({ model, el }) {
     send();
   }
 
-  // One frame, shrunk here to the size the network needs, to the kernel as RGBA pixels.
+  // One frame, shrunk here to the size the network needs, to the kernel as RGBA pixels:
+  // only while none is waiting for its answer (so a Stop and Start never runs two loops).
   function send() {
-    if (!stream) return;
+    clearTimeout(timer);
+    if (!stream || waiting) return;
     if (!el.isConnected) return idle();  // the page or the widget is gone
+    if (el.offsetParent === null) {  // its tab is hidden: no frames, look again soon
+      timer = setTimeout(send, 250);
+      return;
+    }
     const scale = Math.min(1, model.get("side") / Math.max(video.videoWidth, video.videoHeight));
     canvas.width = Math.round(video.videoWidth * scale);
     canvas.height = Math.round(video.videoHeight * scale);
@@ -149,10 +156,12 @@ function render({ model, el }) {
     context.drawImage(video, 0, 0, canvas.width, canvas.height);
     size = `${canvas.width} x ${canvas.height} px`;
     const pixels = context.getImageData(0, 0, canvas.width, canvas.height).data.buffer;
+    waiting = true;
     model.send({ type: "frame", width: canvas.width, height: canvas.height }, undefined, [pixels]);
   }
 
   model.on("msg:custom", (msg, buffers) => {
+    waiting = false;
     if (msg.type === "error") return refuse(msg.text);
     if (msg.type !== "answer" || !stream) return;
     if (pictureUrl) URL.revokeObjectURL(pictureUrl);
@@ -170,6 +179,7 @@ function render({ model, el }) {
 
   button.addEventListener("click", () => (stream ? idle() : start()));
   return () => {
+    clearTimeout(timer);
     idle();
     if (pictureUrl) URL.revokeObjectURL(pictureUrl);
   };

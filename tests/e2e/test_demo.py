@@ -338,6 +338,13 @@ def test_camera_tab_draws_grasps_that_follow_the_object(demo_server, chromium):
         width = page.eval_on_selector(".agn-camera-picture", "image => image.complete && image.naturalWidth")
         assert width == 3 * WIDTH  # the grasps, α2 and α1 side by side
         assert page.outside_requests == [] and "Traceback" not in page.locator("body").inner_text()
+        page.locator(".lm-TabBar-tab", has_text="upload a photo").click()
+        time.sleep(0.5)  # the frame on its way is answered
+        seen = set()
+        for _ in range(10):  # 2.5 s: the film moves the object every second, the rate would change too
+            seen.add((caption.text_content(), line.text_content()))
+            time.sleep(0.25)
+        assert len(seen) == 1, seen  # a hidden camera tab sends no frames
     except Exception:
         _keep_evidence(page, "camera")
         page.context.close()
