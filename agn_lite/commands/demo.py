@@ -6,12 +6,14 @@ machine (no internet needed). It shows, on the shipped weights,
 * **a photo upload**: a photo of an object on a table -> the best grasps and α of both
   gates, for the AGN fine-tuned on real photos (``agn_real_rgb.pt``), the paper-faithful
   AGN (``agn_rgb.pt``) and the α-supervised AGN (``agn_att_rgb.pt``) side by side;
+* beside it **a camera tab**: the real-photo AGN live on the browser's camera
+  (:mod:`agn_lite.commands.live_camera`);
 * the **attention explorer** of notebook 04 and the **metric explorer** of notebook 05,
   on the held-out test images of the shipped runs.
 
-Everything the page computes is here; its cells only call these functions. A bad upload
-(not an image, damaged, too large, too small) becomes one red line on the page naming
-the file and what was expected, never a traceback.
+Everything the page computes is here (the camera tab's part in ``live_camera``); its cells
+only call these functions. A bad upload (not an image, damaged, too large, too small)
+becomes one red line on the page naming the file and what was expected, never a traceback.
 """
 
 from __future__ import annotations
