@@ -9,7 +9,7 @@ import torch
 
 from .data import FULL, GraspDataset
 from .grasp import GraspRectangle
-from .inference import fold_batchnorm, full_image_maps, grasps_from_output, predict_maps
+from .inference import GraspDetector, full_image_maps, grasps_from_output, network_stride, predict_maps
 from .loss import grasp_loss
 from .metrics import (
     ANGLE_TOLERANCE_DEG,
@@ -45,15 +45,18 @@ def evaluate_model(
         raise ValueError("evaluation must not use an augmented dataset")
     keys = {jaccard_key(j): j for j in jaccard_thresholds(jaccards)}  # exact keys: 0.251 and 0.254 stay apart
     full = dataset.crop == FULL
-    if full:  # whole images differ in size: one at a time
-        model, batch_size = fold_batchnorm(model), 1
+    if full:  # whole images differ in size: one at a time, as predict runs them
+        detector, batch_size = GraspDetector(model, dataset.input), 1
     model.eval()
     loader = torch.utils.data.DataLoader(
         dataset, batch_size=batch_size, shuffle=False, num_workers=0, collate_fn=GraspDataset.collate
     )
     images, losses = [], []
     for inputs, targets, corners in loader:
-        outputs = full_image_maps(model, inputs[0].numpy())[None] if full else predict_maps(model, inputs)
+        if full:
+            outputs = full_image_maps(detector.network, inputs[0].numpy(), network_stride(model))[None]
+        else:
+            outputs = predict_maps(model, inputs)
         losses.append(float(grasp_loss(torch.from_numpy(outputs), targets)) * len(inputs))
         for output, rect_corners in zip(outputs, corners):
             truth = [GraspRectangle(c) for c in rect_corners.numpy()]
