@@ -52,6 +52,7 @@ def test_photo_tabs_hold_the_upload_and_the_camera_on_the_real_photo_agn(upload)
     camera = tabs.children[1].children[1]
     assert camera.detector is upload.detectors["AGN (fine-tuned on real photos)"]  # the upload's, not a second copy
     assert camera.side == live_camera.CAMERA_SIDE
+    assert f"(run by {camera.detector.runtime})" in tabs.children[1].children[0].value
 
 
 def test_a_frame_is_answered_with_its_grasps_and_alphas_drawn(upload, frame):

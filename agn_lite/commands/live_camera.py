@@ -226,13 +226,14 @@ def photo_tabs(upload: UploadView) -> widgets.Tab:
     The camera uses the upload's detector for the AGN fine-tuned on real photos: one network in memory, not two.
     """
     name = next(name for name, stem in PHOTO_CHECKPOINTS.items() if stem == "agn_real")
+    detector = upload.detectors[name]
     intro = widgets.HTML(
         f"Hold one object in front of this computer's camera: each frame, shrunk to {CAMERA_SIDE} px on its "
-        f"longest side, goes through the {html.escape(name)}. From left to right: its best grasps (up to "
-        f"{N_GRASPS}, #1 the best and drawn boldest), then α of gate 2 and of gate 1 on the absolute scale, "
-        "black = 0 (suppressed) to yellow = 1 (passed)."
+        f"longest side, goes through the {html.escape(name)} (run by {detector.runtime}). From left to right: "
+        f"its best grasps (up to {N_GRASPS}, #1 the best and drawn boldest), then α of gate 2 and of gate 1 on the "
+        "absolute scale, black = 0 (suppressed) to yellow = 1 (passed)."
     )
-    camera = widgets.VBox([intro, LiveCamera(upload.detectors[name], ERROR_COLOUR)])
+    camera = widgets.VBox([intro, LiveCamera(detector, ERROR_COLOUR)])
     tabs = widgets.Tab([upload.widget, camera])
     tabs.titles = ("upload a photo", "camera")
     return tabs

@@ -1,11 +1,13 @@
 """The instructor page in a real browser: ``python -m agn_lite demo`` served by Voilà, driven by headless Chromium.
 
 Self-contained: this file starts its own server (a subprocess on a free port, quick
-mode, private Jupyter folders) and its own browser, and uses nothing from the JupyterLab
-harness (only the session's browser fixture, when the JupyterLab tests already started one:
-Playwright's sync API cannot run twice in one process). It checks what a teacher would see: the widgets render, an
-uploaded photo gets its grasp overlays and α images, and a bad upload gets one red line
-instead of a traceback. Skips with one line when Chromium or Voilà is missing.
+mode, private Jupyter folders) and its own browser, with a fake camera playing a film made
+here, and uses nothing from the JupyterLab harness (only pytest-playwright's Playwright, when
+the JupyterLab tests already started it: its sync API cannot run twice in one process). It
+checks what a teacher would see: the widgets render, an uploaded photo gets its grasp overlays
+and α images, a bad upload gets one red line instead of a traceback, the camera tab's grasps
+follow the object, and a closed page's kernel is shut down. Skips with one line when Chromium
+or Voilà is missing.
 """
 
 import asyncio
