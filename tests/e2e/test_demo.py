@@ -28,6 +28,7 @@ import psutil
 import pytest
 from playwright.sync_api import expect, sync_playwright
 
+from agn_lite.commands.live_camera import CAMERA_SIDE
 from agn_lite.synthetic import render_scene
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]  # browser tests: the slow stage
@@ -137,21 +138,25 @@ def chromium(request, fake_camera):
     browser.close()
 
 
-#: The fake camera's film: scene FILMED, shrunk to the camera tab's frame size, shifted right by 0 and
-#: then SHIFT px, each for one second. In scene 10 the real-photo AGN's best grasp is on the object.
-FILMED, SHIFT, FPS, WIDTH, HEIGHT = 10, 60, 10, 320, 240
+#: The fake camera's film: synthetic scene FILMED (640 x 480, larger than the camera tab's frames, so the
+#: browser must shrink it), shifted right by 0 and then SHIFT px, each for one second. In scene 10 the
+#: real-photo AGN's best grasp is on the object.
+FILMED, SHIFT, FPS = 10, 120, 10
+#: The frames the browser sends, shrunk to CAMERA_SIDE on their longest side (live_camera.CAMERA_SIDE).
+FRAME_WIDTH, FRAME_HEIGHT = CAMERA_SIDE, CAMERA_SIDE * 3 // 4
 
 
 @pytest.fixture(scope="module")
 def fake_camera(tmp_path_factory) -> Path:
     """A YUV4MPEG2 video (what Chromium's fake camera plays, in a loop) of an object that moves."""
-    rgb = cv2.resize(render_scene(FILMED).rgb, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
+    rgb = render_scene(FILMED).rgb
+    height, width = rgb.shape[:2]
     path = tmp_path_factory.mktemp("camera") / "moving.y4m"
     with open(path, "wb") as film:
-        film.write(f"YUV4MPEG2 W{WIDTH} H{HEIGHT} F{FPS}:1 Ip A1:1 C420jpeg\n".encode())
+        film.write(f"YUV4MPEG2 W{width} H{height} F{FPS}:1 Ip A1:1 C420jpeg\n".encode())
         for shift in (0, SHIFT):
             moved = cv2.warpAffine(
-                rgb, np.float32([[1, 0, shift], [0, 1, 0]]), (WIDTH, HEIGHT), borderMode=cv2.BORDER_REPLICATE
+                rgb, np.float32([[1, 0, shift], [0, 1, 0]]), (width, height), borderMode=cv2.BORDER_REPLICATE
             )
             planes = cv2.cvtColor(moved, cv2.COLOR_RGB2YUV_I420).tobytes()  # Y, then U and V at half size
             film.write((b"FRAME\n" + planes) * FPS)
@@ -333,12 +338,12 @@ def test_camera_tab_draws_grasps_that_follow_the_object(demo_server, chromium):
             xs.add(int(re.match(r"best grasps: #1 quality -?\d+\.\d\d at \((\d+), \d+\) px", caption.inner_text())[1]))
             rates.append(float(re.match(r"(\d+\.\d) frames per second, camera to drawn answer", line.inner_text())[1]))
             time.sleep(0.1)
-        assert max(xs) - min(xs) > SHIFT / 2, xs  # the grasp moved with the object
+        assert max(xs) - min(xs) > SHIFT * FRAME_WIDTH / 640 / 2, xs  # the grasp moved with the object
         assert max(rates) > 0
         print(f"camera tab: {sum(rates) / len(rates):.1f} frames per second on average, at most {max(rates):.1f}")
-        assert "frames of 320 x 240 px" in line.inner_text()  # shrunk in the browser to what the network needs
+        assert f"frames of {FRAME_WIDTH} x {FRAME_HEIGHT} px" in line.inner_text()  # shrunk by the browser
         width = page.eval_on_selector(".agn-camera-picture", "image => image.complete && image.naturalWidth")
-        assert width == 3 * WIDTH  # the grasps, α2 and α1 side by side
+        assert width == 3 * FRAME_WIDTH  # the grasps, α2 and α1 side by side
         assert page.outside_requests == [] and "Traceback" not in page.locator("body").inner_text()
         page.locator(".lm-TabBar-tab", has_text="upload a photo").click()
         time.sleep(0.5)  # the frame on its way is answered
