@@ -127,12 +127,12 @@ function render({ model, el }) {
     }
     try {
       stream = await navigator.mediaDevices.getUserMedia({ video: true, audio: false });
+      video.srcObject = stream;
+      await video.play();
     } catch (e) {
       return refuse(NO_CAMERA[e.name] ?? `the camera did not start (${e.name}: ${e.message})`);
     }
     stream.getVideoTracks()[0].addEventListener("ended", () => refuse("the camera stopped"));
-    video.srcObject = stream;
-    await video.play();
     button.textContent = "Stop the camera";
     answers = [];
     say("waiting for the first answer from the kernel");
@@ -145,7 +145,7 @@ function render({ model, el }) {
     clearTimeout(timer);
     if (!stream || waiting) return;
     if (!el.isConnected) return idle();  // the page or the widget is gone
-    if (el.offsetParent === null) {  // its tab is hidden: no frames, look again soon
+    if (el.offsetParent === null || !video.videoWidth) {  // its tab is hidden, or no picture yet: look again soon
       timer = setTimeout(send, 250);
       return;
     }
