@@ -4,6 +4,7 @@ The browser side (the camera, the frame rate, back-pressure) is tested in Chromi
 fake camera: tests/e2e/test_demo.py.
 """
 
+import importlib.util
 import re
 
 import cv2
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from agn_lite.commands import demo, live_camera
+from agn_lite.errors import InputError
 from agn_lite.synthetic import render_scene
 
 
@@ -85,3 +87,12 @@ def test_a_frame_of_the_wrong_size_gets_one_line_not_an_exception(upload, frame)
     assert message["type"] == "error" and not buffers
     assert "a camera frame of 307200 bytes is not 321 x 240 RGBA pixels" in message["text"]
     assert "\n" not in message["text"]
+
+
+def test_the_demo_command_says_when_anywidget_is_missing(monkeypatch):
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "anywidget" else find_spec(name, *a)
+    )
+    with pytest.raises(InputError, match=r"camera tab needs anywidget, .*pip install anywidget==0\.11\.0$"):
+        demo.require_voila()

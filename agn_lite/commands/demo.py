@@ -19,6 +19,7 @@ becomes one red line on the page naming the file and what was expected, never a 
 from __future__ import annotations
 
 import html
+import importlib.util
 import os
 import socket
 import time
@@ -351,13 +352,18 @@ def metric_view(data: SimpleNamespace) -> widgets.VBox:
 
 
 def require_voila():
-    """Voilà's application class, or an :class:`InputError` saying how to install it."""
+    """Voilà's application class, or an :class:`InputError` saying how to install it (or anywidget)."""
     try:  # imported here, not at the top: Voilà is optional, only this page needs it
         from voila.app import Voila
     except ImportError:
         raise InputError(
             "the instructor page needs Voilà, which is not installed: python -m pip install voila==0.5.13"
         ) from None
+    if importlib.util.find_spec("anywidget") is None:  # the page's kernel would fail on it: say so before serving
+        raise InputError(
+            "the instructor page's camera tab needs anywidget, which is not installed: "
+            "python -m pip install anywidget==0.11.0"
+        )
     return Voila
 
 
