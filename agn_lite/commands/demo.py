@@ -6,17 +6,20 @@ machine (no internet needed). It shows, on the shipped weights,
 * **a photo upload**: a photo of an object on a table -> the best grasps and α of both
   gates, for the AGN fine-tuned on real photos (``agn_real_rgb.pt``), the paper-faithful
   AGN (``agn_rgb.pt``) and the α-supervised AGN (``agn_att_rgb.pt``) side by side;
+* beside it **a camera tab**: the real-photo AGN live on the browser's camera
+  (:mod:`agn_lite.commands.live_camera`);
 * the **attention explorer** of notebook 04 and the **metric explorer** of notebook 05,
   on the held-out test images of the shipped runs.
 
-Everything the page computes is here; its cells only call these functions. A bad upload
-(not an image, damaged, too large, too small) becomes one red line on the page naming
-the file and what was expected, never a traceback.
+Everything the page computes is here (the camera tab's part in ``live_camera``); its cells
+only call these functions. A bad upload (not an image, damaged, too large, too small)
+becomes one red line on the page naming the file and what was expected, never a traceback.
 """
 
 from __future__ import annotations
 
 import html
+import importlib.util
 import os
 import socket
 import time
@@ -353,13 +356,18 @@ def metric_view(data: SimpleNamespace) -> widgets.VBox:
 
 
 def require_voila():
-    """Voilà's application class, or an :class:`InputError` saying how to install it."""
+    """Voilà's application class, or an :class:`InputError` saying how to install it (or anywidget)."""
     try:  # imported here, not at the top: Voilà is optional, only this page needs it
         from voila.app import Voila
     except ImportError:
         raise InputError(
             "the instructor page needs Voilà, which is not installed: python -m pip install voila==0.5.13"
         ) from None
+    if importlib.util.find_spec("anywidget") is None:  # the page's kernel would fail on it: say so before serving
+        raise InputError(
+            "the instructor page's camera tab needs anywidget, which is not installed: "
+            "python -m pip install anywidget==0.11.0"
+        )
     return Voila
 
 
