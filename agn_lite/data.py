@@ -133,11 +133,18 @@ class Augmentation:
     a factor drawn log-uniformly in [1 / max_zoom, max_zoom]; the crop centre moves by
     up to ``max_shift`` pixels in x and y. Zoom stays near 1 because widths are
     learned in pixels: a 2x zoom (GG-CNN's range) would push many openings past 150 px.
+
+    ``background`` is the share of crops centred anywhere in the image (uniformly over the
+    centres where the crop fits) instead of on the labels: crops centred on the labels
+    never show a photo's far corners, the board's edges or the wall behind, yet the whole
+    photo that ``predict`` sees is mostly that; every unlabelled pixel is a "no grasp"
+    target, so these crops teach the network that background is not graspable.
     """
 
     max_rotation: float = math.pi
     max_zoom: float = 1.25
     max_shift: float = 20.0
+    background: float = 0.0
 
 
 def image_centre(shape) -> np.ndarray:
@@ -284,12 +291,16 @@ class GraspDataset(torch.utils.data.Dataset):
             self._images[index] = (rgb, depth)
         return rgb, depth
 
+    def image_shape(self, index: int) -> tuple[int, int]:
+        """``(height, width)`` of sample ``index``'s image."""
+        rgb, depth = self.images(index)
+        return (rgb if rgb is not None else depth).shape[:2]
+
     def crop_centre(self, index: int) -> np.ndarray:
         """Where the crop is centred in the image, ``(x, y)``, according to ``self.crop``."""
         if self.crop == "gt_centre":
             return self.rectangles[index].reshape(-1, 2).mean(axis=0)
-        rgb, depth = self.images(index)
-        return image_centre((rgb if rgb is not None else depth).shape)
+        return image_centre(self.image_shape(index))
 
     def transform(self, index: int) -> np.ndarray:
         """The 2x3 image -> crop transform for this draw: random when augmenting, fixed otherwise."""
@@ -297,6 +308,10 @@ class GraspDataset(torch.utils.data.Dataset):
         aug = self.augmentation
         if aug is None:
             return crop_transform(centre, self.output_size)
+        if aug.background and self.rng.random() < aug.background:  # (no draw at 0: the same crops as before)
+            height, width = self.image_shape(index)
+            half = self.output_size / 2
+            centre = self.rng.uniform((half, half), (max(half, width - half), max(half, height - half)))
         shift = self.rng.uniform(-aug.max_shift, aug.max_shift, size=2)
         rotation = self.rng.uniform(-aug.max_rotation, aug.max_rotation)
         zoom = math.exp(self.rng.uniform(-math.log(aug.max_zoom), math.log(aug.max_zoom)))

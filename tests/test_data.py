@@ -1,9 +1,12 @@
+import math
+
+import cv2
 import numpy as np
 import pytest
 import torch
 
 from agn_lite.cornell import CornellSample, find_cornell_samples, load_rgb
-from agn_lite.data import GraspDataset, preprocess
+from agn_lite.data import Augmentation, GraspDataset, crop_transform, preprocess
 from agn_lite.errors import InputError
 from agn_lite.grasp import Grasp, GraspRectangle
 from agn_lite.maps import decode, detect_grasps
@@ -90,6 +93,37 @@ def test_augmentation_moves_image_labels_and_maps_together(painted):
     assert len(seen) > 10  # rotations really vary
     zooms = np.array(widths) / 60  # the painted grasp's opening is 60 px
     assert zooms.min() < 0.95 and zooms.max() > 1.05 and np.all((zooms > 1 / 1.26) & (zooms < 1.26))  # in and out
+
+
+def test_background_crops_are_centred_anywhere_in_the_photo_and_teach_no_grasp(painted):
+    # The painted grasps lie near (320, 235); a crop centred anywhere on the 640 x 480 photo lands
+    # with its centre in [112, 528] x [112, 368] (where a 224 crop fits), far from them.
+    still = Augmentation(max_rotation=0.0, max_zoom=1.0, max_shift=0.0, background=1.0)
+    ds = GraspDataset(painted, augment=still, seed=0)
+    centres, empty = [], 0
+    for _ in range(200):
+        inverse = cv2.invertAffineTransform(ds.transform(0))
+        centres.append(inverse @ [111.5, 111.5, 1.0])  # the crop's centre in the photo
+        _, y, _ = ds[0]
+        empty += y[0].max().item() == 0  # no labelled pixel: every target says "no grasp"
+    centres = np.array(centres)
+    assert np.all((centres >= 111.5 - 1e-6) & (centres <= [528.5, 368.5]))
+    assert centres[:, 0].min() < 150 and centres[:, 0].max() > 490 and np.ptp(centres[:, 1]) > 200
+    assert empty > 20  # many crops show background only
+
+
+def test_without_background_crops_the_generator_draws_what_it_always_did(painted):
+    # background=0 takes no extra random number, so a seed gives the crops it gave before the option
+    # existed: shift, rotation, zoom, in that order, from the dataset's generator.
+    aug = Augmentation()
+    ds = GraspDataset(painted, augment=aug, seed=5)
+    rng = np.random.default_rng(5)
+    centre = ds.crop_centre(0)
+    for _ in range(3):
+        shift = rng.uniform(-aug.max_shift, aug.max_shift, size=2)
+        rotation = rng.uniform(-aug.max_rotation, aug.max_rotation)
+        zoom = math.exp(rng.uniform(-math.log(aug.max_zoom), math.log(aug.max_zoom)))
+        np.testing.assert_array_equal(ds.transform(0), crop_transform(centre + shift, 224, rotation, zoom))
 
 
 def test_coarse_targets_sit_where_the_full_size_ones_do_with_widths_in_crop_pixels(tmp_path):

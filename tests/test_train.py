@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import os
 import socket
@@ -300,3 +301,25 @@ def test_attention_loss_trains_the_gates_and_is_recorded(tiny_dataset, tmp_path)
     assert not torch.equal(a["gate1.psi.weight"], b["gate1.psi.weight"])
     assert read_checkpoint(tmp_path / "att" / "best.pt")["config"]["attention_loss"] == 0.5
     assert [e["epoch"] for e in epochs] == [1, 2]
+
+
+@pytest.mark.parametrize(
+    "setting, value, message",
+    [
+        ("background", 1.5, "--background: expected a number from 0 to 1, got 1.5"),
+        ("background", -0.1, "--background: expected a number from 0 to 1"),
+        ("max_shift", -1.0, "--max-shift: expected a number from 0 to 224"),
+        ("max_shift", 300.0, "--max-shift: expected a number from 0 to 224, got 300"),
+    ],
+)
+def test_crop_placement_settings_out_of_range_are_refused_by_their_flag(setting, value, message):
+    with pytest.raises(InputError, match=message):
+        TrainConfig(data="d", **{setting: value}).validate()
+
+
+def test_runs_stored_before_crop_placement_settings_read_as_what_they_used():
+    old = dataclasses.asdict(TrainConfig(data="d"))
+    del old["background"], old["max_shift"]
+    stored = train_module.as_trained(old)
+    assert stored["background"] == 0.0 and stored["max_shift"] == 20.0  # the crops those runs were trained on
+    assert train_module.as_trained(old | {"background": 0.3})["background"] == 0.3

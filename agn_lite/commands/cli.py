@@ -579,6 +579,8 @@ TRAIN_FLAGS = {
     "val_fraction": "of the rest, for choosing best.pt",
     "folds": "k-fold cross-validation: train k runs into OUT/fold1..k, each tested on its own fold",
     "crop": None,
+    "max_shift": "augmentation: how far the crop centre moves, in pixels",
+    "background": "share of training crops centred anywhere in the photo, not on the labels (shows the background)",
     "seed": "initialisation, augmentation and batch order",
     "split_seed": "which images are test and validation (the same for every --seed)",
     "init": "start from this checkpoint's weights (fine-tuning)",
@@ -707,7 +709,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--data", type=_text, help="Cornell-format folder (default: the synthetic set, generated if missing)"
     )
-    p.add_argument("--quick", action="store_true", help="a 2-minute version")
+    p.add_argument("--quick", action="store_true", help="a smoke run: fewer steps, seeds and images")
     p.add_argument("--out", type=_text, default="runs/reproduce")
     p.add_argument("--device", type=_text, default="auto")
     p.set_defaults(run=_reproduce)

@@ -41,7 +41,7 @@ from tqdm.auto import tqdm
 
 from .. import checks
 from ..checkpoint import atomic_write_all, checkpoint_writer, json_writer, load_model, load_weights, write_json
-from ..data import CROPS, INPUT_CHANNELS, GraspDataset, check_datasets
+from ..data import CROPS, INPUT_CHANNELS, Augmentation, GraspDataset, check_datasets
 from ..environment import EMBEDDED_DATA, stored_data_dir, stored_data_path
 from ..errors import InputError
 from ..fit import fit
@@ -87,6 +87,8 @@ class TrainConfig:
     fold: int = 0
     output_size: int = 224
     crop: str = "gt_centre"
+    max_shift: float = Augmentation.max_shift  # augmentation: how far (px) the crop centre moves from its centre
+    background: float = Augmentation.background  # share of training crops centred anywhere (data.Augmentation)
     positive_weight: float = 10.0  # see loss.grasp_loss; 1 = plain MSE
     schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, "warmup-cosine" or "constant"
     warmup: float = 0.05  # warmup-cosine: the share of the steps over which the learning rate rises from 0
@@ -126,6 +128,8 @@ class TrainConfig:
             checks.input_file(self.init, "--init")
         checks.between(self.val_fraction, "--val-fraction", 0, 1)
         checks.between(self.warmup, "--warmup", 0, 1)
+        checks.between(self.max_shift, "--max-shift", 0, self.output_size, inclusive=True)
+        checks.between(self.background, "--background", 0, 1, inclusive=True)
         if self.folds:
             checks.count(self.folds, "--folds", minimum=2)
             checks.count(self.fold, "fold", minimum=0, maximum=self.folds - 1)
@@ -295,7 +299,7 @@ def _train(config: TrainConfig, run, device: str, resume: bool, progress: bool, 
         config.output_size,
         config.input,
         config.crop,
-        augment=True,
+        augment=Augmentation(max_shift=config.max_shift, background=config.background),
         warn=False,
         target_stride=model.output_stride,
     )  # targets on the grid of the maps the loss compares
@@ -374,8 +378,10 @@ RESUME_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig) if f.name !=
 
 def as_trained(config: dict) -> dict:
     """A stored run's ``config`` with each setting added since it was written, at the value that run used."""
-    # Before select existed runs chose on validation; before warmup, no schedule warmed up (its value is unused).
-    return {"select": "validation", "warmup": TrainConfig.warmup} | config
+    # Before select existed runs chose on validation; before warmup, no schedule warmed up (its value is unused);
+    # before max_shift and background, crops moved up to 20 px around their centre and none was placed elsewhere.
+    earlier = {"select": "validation", "warmup": TrainConfig.warmup, "max_shift": 20.0, "background": 0.0}
+    return earlier | config
 
 
 def _resume(path: Path, config: dict, model, optimiser, device):
