@@ -189,7 +189,7 @@ def test_shipped_runs_share_one_test_split():
 def test_explorers_on_a_small_folder(models, tiny_dataset, monkeypatch):
     monkeypatch.setenv("AGN_LITE_QUICK", "1")
     status = demo.explorer_status()
-    assert "5–15 s" in status.value and "35 s to 4 minutes" in status.value and "a few seconds" not in status.value
+    assert "running both synthetic AGNs" in status.value and "very first start" in status.value
     data = demo.explorer_data(models, status, folder=tiny_dataset)
     assert set(data.grasps) == set(demo.CHECKPOINTS) and 1 <= len(data.images) <= 8
     assert "held-out test images" in status.value
@@ -289,7 +289,7 @@ def test_quality_above_1_is_explained_where_it_shows(models, scene, monkeypatch)
 
 def test_the_page_says_what_it_is_loading():
     page = read_notebook(demo.PAGE)
-    assert "20–60 s" in page["metadata"]["agn_loading"]
+    assert "appears all at once" in page["metadata"]["agn_loading"]
     steps = {c.get("id"): c["metadata"].get("agn_loading", "") for c in page["cells"]}
     assert "three AGNs" in steps["photo"] and "50 held-out test images" in steps["explorer-data"]
     template = (demo.OFFLINE_TEMPLATE / "index.html.j2").read_text()

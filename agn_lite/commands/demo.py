@@ -303,9 +303,8 @@ def explorer_status() -> widgets.HTML:
     front end that shows cells as they run (JupyterLab) displays while the data loads.
     """
     return widgets.HTML(
-        "Loading the explorers' test images and running both synthetic AGNs on them: 5–15 s on a 2-core "
-        "laptop. <b>On this machine's very first start the synthetic data set is generated first: "
-        "35 s to 4 minutes</b>."
+        "Loading the explorers' test images and running both synthetic AGNs on them. <b>On this machine's "
+        "very first start the synthetic data set is generated first</b> (a progress bar in the terminal)."
     )
 
 
@@ -457,7 +456,7 @@ def serve(port: int | None = None, open_browser: bool = True, max_pages: int = M
     max_pages = checks.count(max_pages, "--max-pages")
     voila = require_voila()
     port = choose_port(port)
-    print("checking the data set (on this machine's first start it is generated: about 1 minute)", flush=True)
+    print("checking the data set (on this machine's first start it is generated, with a progress bar)", flush=True)
     print(f"data: {ensure_dataset()}", flush=True)
     print(f"instructor page: http://127.0.0.1:{port}/  (Ctrl+C stops it)", flush=True)
     config = Config()
