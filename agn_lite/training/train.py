@@ -87,7 +87,7 @@ class TrainConfig:
     fold: int = 0
     output_size: int = 224
     crop: str = "gt_centre"
-    max_shift: float = Augmentation.max_shift  # augmentation: how far (px) the crop centre moves from its centre
+    max_shift: float = Augmentation.max_shift  # augmentation: how far (px) each crop centre moves at random
     background: float = Augmentation.background  # share of training crops centred anywhere (data.Augmentation)
     positive_weight: float = 10.0  # see loss.grasp_loss; 1 = plain MSE
     schedule: str = "cosine"  # cosine decay of the learning rate to 0 over the run, "warmup-cosine" or "constant"
