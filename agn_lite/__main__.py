@@ -4,7 +4,7 @@ import os
 import sys
 
 # Before torch is imported: OpenMP threads sleep while they wait instead of spinning. With torch's
-# default, one busy process beside a training run slowed its steps ~6x (training/device.py).
+# default, one busy process beside a training run slows its steps several times over (training/device.py).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 if sys.argv[1:] == ["doctor"]:

@@ -15,7 +15,7 @@ import time
 def exit_with_parent(parent: int) -> None:
     """In a worker: a thread that ends this process once ``parent`` is gone.
 
-    Without it, killing ``reproduce`` left its workers training (~1 GB) and writing run
+    Without it, killing ``reproduce`` left its workers training (holding their memory) and writing run
     folders with no one to read them. When a parent dies its children get a new parent
     (``os.getppid()`` changes), which a poll every half second notices, on any system
     (no Linux-only ``prctl``).

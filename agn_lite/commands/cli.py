@@ -422,7 +422,7 @@ def _predict(args):
         )
     rgb, depth = load_images(args.image if detector.input != "depth" else None, args.depth)
     # the upload page's step too: a photo larger than the networks' scale is shrunk to it first
-    # (an 8000 x 6000 photo took 32 s and 3.5 GB, and its grasp missed the object)
+    # (at full size a phone photo takes far longer and more memory, and the objects are larger than any trained on)
     small_rgb, small_depth = (None if x is None else shrink_for_network(x) for x in (rgb, depth))
     full, small = (rgb, small_rgb) if rgb is not None else (depth, small_depth)
     factor = full.shape[1] / small.shape[1]  # 1 for an image already at the networks' scale

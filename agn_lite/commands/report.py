@@ -48,7 +48,7 @@ def _header(results: dict) -> list[str]:
         f"Budget: {config['epochs']} epochs x {config['batches_per_epoch']} batches of {config['batch_size']} "
         f"augmented {config['output_size']} x {config['output_size']} crops for FCN, AGN and AGN+att alike, "
         f"seeds {seeds} each; **GG-CNN: seed {budget['ggcnn_seeds'][0]} only, {budget['ggcnn_batches_per_epoch']} "
-        "batches per epoch** (it is ~12x slower per step on a CPU), so its numbers are a lower bound. "
+        f"batches per epoch** (each of its steps computes {_ggcnn_cost(results)}), so its numbers are a lower bound. "
         f"Adam lr {config['lr']:g}, {config['schedule']} schedule, positive-pixel loss weight "
         f"{config['positive_weight']:g}."
         + (" **QUICK MODE: a smoke test, not a result.**" if results["quick"] else ""),
@@ -58,6 +58,12 @@ def _header(results: dict) -> list[str]:
         "**Paper** rows are copied from the paper (Cornell, image-wise). **Measured** rows were measured "
         "here by this run on the data above; they are not comparable to the paper's dataset.",
     ]
+
+
+def _ggcnn_cost(results: dict) -> str:
+    """How much more GG-CNN computes than the AGN, from the run's own speed measurement (its MACs)."""
+    models = next(iter(results["speed"]["runtimes"].values()))
+    return f"{models['ggcnn']['macs'] / models['agn']['macs']:.0f}x the AGN's multiply-adds"
 
 
 def _table_i(results: dict) -> list[str]:

@@ -7,8 +7,9 @@ Generates the synthetic set if needed, then trains on the same data, splits and 
   held-out test images);
 * **AGN+att** -- the AGN trained with the kit's attention loss (``--attention-loss``,
   an extension, not the paper's method), same seeds;
-* **GG-CNN**, one seed, with fewer batches per epoch (``BUDGETS``): it costs ~12x more
-  per step on a CPU, so its row is a lower bound, and the report says so.
+* **GG-CNN**, one seed, with fewer batches per epoch (``BUDGETS``): it costs many times more
+  per step on a CPU (its multiply-adds against the AGN's: ``bench``), so its row is a lower
+  bound, and the report says so.
 
 On a CPU the runs go in parallel, one process per core with one thread each (measured
 here: two single-thread processes do more work than one process with two threads, and

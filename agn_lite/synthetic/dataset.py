@@ -46,9 +46,9 @@ GENERATOR_VERSION = 3
 FIRST_ID = 100
 MARKER_NAME = "synthetic.json"
 
-# Lossless: deflate after TIFF's horizontal-difference predictor (measured 1.4x smaller than deflate alone
-# on these quantised depths). OpenCV, tifffile (imageio) and Pillow read it as is; the floating-point
-# predictor is smaller still, but tifffile then needs the extra 'imagecodecs' package.
+# Lossless: deflate after TIFF's horizontal-difference predictor (smaller than deflate alone on these
+# quantised depths: neighbouring depths differ little). OpenCV, tifffile (imageio) and Pillow read it
+# as is; the floating-point predictor is smaller still, but tifffile then needs the extra 'imagecodecs' package.
 _TIFF_PARAMS = [
     cv2.IMWRITE_TIFF_COMPRESSION,
     cv2.IMWRITE_TIFF_COMPRESSION_ADOBE_DEFLATE,
