@@ -311,7 +311,7 @@ class GraspDataset(torch.utils.data.Dataset):
         if aug.background and self.rng.random() < aug.background:  # (no draw at 0: the same crops as before)
             height, width = self.image_shape(index)
             half = self.output_size / 2
-            centre = self.rng.uniform((half, half), (max(half, width - half), max(half, height - half)))
+            centre = self.rng.uniform((half, half), (width - half, height - half))  # images() refuses smaller images
         shift = self.rng.uniform(-aug.max_shift, aug.max_shift, size=2)
         rotation = self.rng.uniform(-aug.max_rotation, aug.max_rotation)
         zoom = math.exp(self.rng.uniform(-math.log(aug.max_zoom), math.log(aug.max_zoom)))
